@@ -1,0 +1,28 @@
+"""``python -m onboard COMMAND ...``: the onboard command line."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+#: Subcommand -> module with ``add_arguments(parser)`` and ``run(args) -> int``.
+COMMANDS = {
+    "forward": ("onboard.cli.forward", "simulate a penetration with the forward model"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m onboard", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    modules = {}
+    for name, (modname, helptext) in COMMANDS.items():
+        mod = importlib.import_module(modname)
+        mod.add_arguments(sub.add_parser(name, help=helptext, description=helptext))
+        modules[name] = mod
+    args = parser.parse_args(argv)
+    return int(modules[args.command].run(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,69 @@
+"""Probe and soil TOML files: the one place that reads them.
+
+PROBE.toml keys: mass_kg, diameter_m, cone_half_angle_deg, aftbody_length_m, friction_coefficient, k0.
+SOIL.toml keys: rho0_kgm3, beta (or rho_f_kgm3), sigma_c_pa, phi_deg.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from onboard.errors import ConfigError
+from onboard.physics.params import Probe, Soil
+
+PROBE_KEYS = ("mass_kg", "diameter_m", "cone_half_angle_deg", "aftbody_length_m",
+              "friction_coefficient", "k0")
+SOIL_KEYS = ("rho0_kgm3", "beta", "rho_f_kgm3", "sigma_c_pa", "phi_deg")
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """Parse a TOML file; ConfigError names the file on any problem."""
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except OSError as e:
+        raise ConfigError(str(path), f"cannot read ({e.strerror})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ConfigError(str(path), f"not a valid TOML file ({e})") from None
+
+
+def _numbers(d: dict[str, Any], allowed: tuple[str, ...], where: str) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for key, val in d.items():
+        if key not in allowed:
+            raise ConfigError(key, f"unknown key in {where} (allowed: {', '.join(allowed)})")
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
+            raise ConfigError(key, f"must be a finite number, got {val!r}")
+        out[key] = float(val)
+    return out
+
+
+def probe_from_dict(d: dict[str, Any], where: str = "probe") -> Probe:
+    v = _numbers(d, PROBE_KEYS, where)
+    for key in PROBE_KEYS:
+        if key not in v:
+            raise ConfigError(key, f"missing in {where}")
+    return Probe(**v)
+
+
+def soil_from_dict(d: dict[str, Any], where: str = "soil") -> Soil:
+    v = _numbers(d, SOIL_KEYS, where)
+    for key in ("rho0_kgm3", "sigma_c_pa", "phi_deg"):
+        if key not in v:
+            raise ConfigError(key, f"missing in {where}")
+    if ("beta" in v) == ("rho_f_kgm3" in v):
+        raise ConfigError("beta", f"give exactly one of beta or rho_f_kgm3 in {where}")
+    if "rho_f_kgm3" in v:
+        return Soil.from_final_density(v["rho0_kgm3"], v["rho_f_kgm3"], v["sigma_c_pa"], v["phi_deg"])
+    return Soil(v["rho0_kgm3"], v["beta"], v["sigma_c_pa"], v["phi_deg"])
+
+
+def load_probe(path: str | Path) -> Probe:
+    return probe_from_dict(read_toml(path), where=str(path))
+
+
+def load_soil(path: str | Path) -> Soil:
+    return soil_from_dict(read_toml(path), where=str(path))
