@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field, fields
-from enum import Enum
+from enum import StrEnum
 from typing import Any
 
 
-class SoilClass(str, Enum):
+class SoilClass(StrEnum):
     FRICTIONAL = "frictional"
     COHESIVE = "cohesive"
     GRAVEL = "gravel"

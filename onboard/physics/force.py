@@ -66,7 +66,8 @@ def resisting_force_n(
     """R (N), the soil's axial resisting force at depths z (m), speeds v (m/s) and dv/dt (m/s^2)."""
     b = force_basis(z_m, v_mps, dvdt_mps2, probe, soil.beta, gravity_mps2)
     coef = np.array([soil.rho_f_kgm3, soil.sigma_c_pa, soil.rho0_kgm3 * soil.tan_phi])
-    return b @ coef
+    out: FloatArray = b @ coef
+    return out
 
 
 @dataclass(frozen=True, slots=True)

@@ -52,6 +52,9 @@ class Constants:
     v3: float  # A7, V_BCG3 (m^3)
     a3: float  # A8, A_BC3 (m^2)
     f3: float  # stage 3-4 growth area pi rp^2 (1/beta - 1) (m^2)
+    a1c: float  # stage-1 strength area A2 = a1c Z^2 (every length in A2 is proportional to Z)
+    v2c: tuple[float, float, float, float]  # stage-2 V as a cubic in u = Z - Lc (A3 is a cubic)
+    f2c: tuple[float, float, float]  # stage-2 F_BCDG2 + F_DFG2 as a quadratic in u
 
     @classmethod
     def of(cls, probe: Probe, beta: float) -> Constants:
@@ -70,7 +73,29 @@ class Constants:
         v3 = (math.pi / 3.0) * (lc * (rmax * rmax + rmax * rp) + z3_depth * (rp * rp + rmax * rp))
         a3 = math.pi * rmax * math.sqrt(rmax * rmax + z_c * z_c)
         f3 = math.pi * rp * rp * (1.0 / beta - 1.0)
-        return cls(s, c, t, q, beta, rp, lc, lp, lc, lc / (c * c), lc + lp, k, b1, v3, a3, f3)
+        base = cls(s, c, t, q, beta, rp, lc, lp, lc, lc / (c * c), lc + lp, k, b1, v3, a3, f3,
+                   0.0, (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        # A2, A3 and A5 + A6 are exact polynomials in Z (all the points move linearly with Z): take
+        # their coefficients from the printed closed forms once per beta, so that the hot path is a
+        # few multiply-adds per sample. tests/test_physics_geometry.py checks them against A1-A8.
+        a1c = a2_strength_area(lc, base) / (lc * lc)
+        h = (base.z23 - lc) / 3.0
+        y = [a3_volume(lc + i * h, base) for i in range(4)]
+        f = [a5_flux(lc + i * h, base) + a6_flux_left_behind(lc + i * h, base) for i in range(3)]
+        return cls(s, c, t, q, beta, rp, lc, lp, lc, base.z23, lc + lp, k, b1, v3, a3, f3, a1c,
+                   _cubic_through(y, h), _quadratic_through(f, h))
+
+
+def _cubic_through(y: list[float], h: float) -> tuple[float, float, float, float]:
+    """Coefficients (c3, c2, c1, c0) in u of the cubic through (i h, y_i), i = 0..3 (Newton form)."""
+    d1, d2, d3 = y[1] - y[0], y[2] - 2 * y[1] + y[0], y[3] - 3 * y[2] + 3 * y[1] - y[0]
+    return (d3 / 6 / h**3, (d2 / 2 - d3 / 2) / h**2, (d1 - d2 / 2 + d3 / 3) / h, y[0])
+
+
+def _quadratic_through(y: list[float], h: float) -> tuple[float, float, float]:
+    """Coefficients (c2, c1, c0) in u of the parabola through (i h, y_i), i = 0..2."""
+    d1, d2 = y[1] - y[0], y[2] - 2 * y[1] + y[0]
+    return (d2 / 2 / h**2, (d1 - d2 / 2) / h, y[0])
 
 
 @dataclass(frozen=True, slots=True)
@@ -169,31 +194,28 @@ def dfg_volume(z: Num, k: Constants) -> Num:
     return (math.pi / 3.0) * u * (k.rp**2 + k.rp * r_b1 + r_b1**2) - math.pi * k.rp**2 * u
 
 
-def geometry(z_m: ArrayLike, probe: Probe, beta: float) -> Geometry:
-    """Stage geometry at tip depths ``z_m`` (m, positive down) for compaction ``beta``."""
+def geometry(z_m: ArrayLike, probe: Probe, beta: float, k: Constants | None = None) -> Geometry:
+    """Stage geometry at tip depths ``z_m`` (m, positive down) for compaction ``beta``.
+
+    ``k`` may pass precomputed constants (the inversion reuses them across many calls)."""
     z = np.atleast_1d(np.asarray(z_m, dtype=np.float64))
-    k = Constants.of(probe, beta)
-    stage = np.select(
-        [z <= 0.0, z <= k.z12, z <= k.z23, z <= k.z34], [0, 1, 2, 3], default=4
-    ).astype(np.int8)
-    s1, s2, s34 = stage == 1, stage == 2, stage >= 3
-    vol = np.zeros_like(z)
-    flux = np.zeros_like(z)
-    area = np.zeros_like(z)
-    if s1.any():
-        z1 = z[s1]
-        vol[s1] = k.b1 * z1**3
-        flux[s1] = 3.0 * k.b1 * z1**2
-        area[s1] = a2_strength_area(z1, k)
+    if k is None:
+        k = Constants.of(probe, beta)
+    stage = np.searchsorted(np.array([0.0, k.z12, k.z23, k.z34]), z, side="left").astype(np.int8)
+    s1, s2 = stage == 1, stage == 2
+    u = z - k.lc
+    c3, c2, c1, c0 = k.v2c
+    f2, f1, f0 = k.f2c
+    zz = z * z
+    vol = np.where(s1, k.b1 * zz * z, np.where(s2, ((c3 * u + c2) * u + c1) * u + c0, k.v3))
+    flux = np.where(s1, 3.0 * k.b1 * zz, np.where(s2, (f2 * u + f1) * u + f0, k.f3))
+    area = np.where(s1, k.a1c * zz, k.a3)
     if s2.any():
-        z2 = z[s2]
-        vol[s2] = a3_volume(z2, k)
-        flux[s2] = a5_flux(z2, k) + a6_flux_left_behind(z2, k)
-        area[s2] = a4_strength_area(z2, k)
-    vol[s34] = k.v3
-    flux[s34] = k.f3
-    area[s34] = k.a3
-    aft = 2.0 * math.pi * k.rp * np.clip(z - k.lc, 0.0, k.lp)
+        area[s2] = a4_strength_area(z[s2], k)
+    before = stage == 0
+    if before.any():
+        vol[before] = flux[before] = area[before] = 0.0
+    aft = (2.0 * math.pi * k.rp) * np.clip(u, 0.0, k.lp)
     return Geometry(stage, vol, flux, area, aft)
 
 
