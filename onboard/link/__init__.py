@@ -1,0 +1,1 @@
+"""The MAVLink link: transports, codec and message mapping (the only pymavlink importer)."""

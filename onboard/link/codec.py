@@ -1,0 +1,227 @@
+"""MAVLink 2 codec, sans-I/O: datagram bytes in -> messages, message -> frame bytes.
+
+Wraps the generated dialect's ``MAVLink`` class (never ``mavutil``: no environment variables, no
+module globals). One ``decode`` call takes one UDP datagram, which holds whole frames; bytes left
+over at its end are a truncated frame and are dropped, so one bad datagram never corrupts the next.
+Bad data is counted by reason in ``stats`` and never raised.
+
+Signing (MAVLink 2): ``configure_signing`` sets the fields of pymavlink's ``MAVLink.signing``. With
+a key set, unsigned and wrongly signed frames are rejected and counted (``unsigned``,
+``bad_signature``) unless ``allow_unsigned(msgid)`` accepts them (``unsigned_accepted``).
+"""
+
+from __future__ import annotations
+
+import logging
+import struct
+import time
+from collections.abc import Callable
+from typing import Any
+
+from onboard.errors import LinkError
+from onboard.link.dialect import soilprobe as dialect
+
+log = logging.getLogger(__name__)
+
+#: MAVLink signing timestamps count 10 us steps since 2015-01-01 00:00 UTC (Unix 1420070400 s).
+SIGNING_EPOCH_UNIX_S = 1_420_070_400
+
+_STAT_KEYS = (
+    "datagrams", "frames_in", "frames_out", "lost_frames", "bad_prefix", "bad_crc", "bad_length",
+    "bad_flags", "bad_payload", "bad_signature", "unsigned", "unsigned_accepted", "unknown_id",
+    "truncated", "bad_other",
+)  # fmt: skip
+
+# Substrings of pymavlink's MAVLink_bad_data.reason -> our stats key (first match wins).
+_REASONS = (
+    ("Bad prefix", "bad_prefix"),
+    ("invalid MAVLink prefix", "bad_prefix"),
+    ("invalid MAVLink CRC", "bad_crc"),
+    ("invalid MAVLink message length", "bad_length"),
+    ("invalid incompat_flags", "bad_flags"),
+    ("Unable to unpack MAVLink header", "bad_length"),
+    ("Unable to unpack MAVLink CRC", "bad_length"),
+    ("Unable to", "bad_payload"),
+    ("Bad message", "bad_payload"),
+)
+
+
+def signing_timestamp(unix_time_s: float) -> int:
+    """MAVLink signing timestamp (10 us units since 2015-01-01) for a Unix time in s."""
+    return max(0, int((unix_time_s - SIGNING_EPOCH_UNIX_S) * 100_000))
+
+
+class MavCodec:
+    """Encoder/decoder for one MAVLink component (``system_id``, ``component_id``).
+
+    ``mav`` is the dialect's ``MAVLink`` object, for building messages
+    (``codec.mav.heartbeat_encode(...)``). ``stats`` counts frames and bad data by reason.
+    ``wall_clock`` (Unix s) only feeds the outgoing signing timestamp.
+    """
+
+    def __init__(
+        self,
+        system_id: int,
+        component_id: int,
+        signing_key: bytes | None = None,
+        *,
+        link_id: int = 0,
+        sign_outgoing: bool = True,
+        allow_unsigned: Callable[[int], bool] | None = None,
+        wall_clock: Callable[[], float] = time.time,
+    ) -> None:
+        if not 1 <= system_id <= 255:
+            raise LinkError(f"system_id: must be 1..255, got {system_id}")
+        if not 0 <= component_id <= 255:
+            raise LinkError(f"component_id: must be 0..255, got {component_id}")
+        self.system_id = system_id
+        self.component_id = component_id
+        self.mav = dialect.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+        # Garbage becomes MAVLink_bad_data instead of an exception.
+        self.mav.robust_parsing = True
+        self.stats: dict[str, int] = dict.fromkeys(_STAT_KEYS, 0)
+        self._wall_clock = wall_clock
+        self._last_seq: dict[tuple[int, int], int] = {}
+        self._statustext_id = 0
+        if signing_key is not None:
+            self.configure_signing(
+                signing_key, link_id=link_id, sign_outgoing=sign_outgoing,
+                allow_unsigned=allow_unsigned,
+            )  # fmt: skip
+
+    # -- signing ---------------------------------------------------------------------------------
+
+    def configure_signing(
+        self,
+        secret_key: bytes,
+        *,
+        link_id: int = 0,
+        sign_outgoing: bool = True,
+        allow_unsigned: Callable[[int], bool] | None = None,
+        initial_timestamp: int | None = None,
+    ) -> None:
+        """Set the 32-byte secret key; sign outgoing frames and check incoming ones.
+
+        ``allow_unsigned(msgid) -> bool`` may accept an unsigned (or badly signed) frame anyway,
+        e.g. RADIO_STATUS. ``initial_timestamp`` (10 us since 2015) defaults to the wall clock.
+        """
+        if len(secret_key) != 32:
+            raise LinkError(f"signing_key: must be 32 bytes, got {len(secret_key)}")
+        if not 0 <= link_id <= 255:
+            raise LinkError(f"link_id: must be 0..255, got {link_id}")
+        s = self.mav.signing
+        s.secret_key = bytes(secret_key)
+        s.link_id = link_id
+        s.sign_outgoing = sign_outgoing
+        if initial_timestamp is None:
+            initial_timestamp = signing_timestamp(self._wall_clock())
+        s.timestamp = max(s.timestamp, initial_timestamp)
+        if allow_unsigned is None:
+            s.allow_unsigned_callback = None
+        else:
+            cb, stats = allow_unsigned, self.stats
+
+            def accept(_mav: Any, msgid: int) -> bool:
+                ok = bool(cb(msgid))
+                stats["unsigned_accepted"] += ok
+                return ok
+
+            s.allow_unsigned_callback = accept
+
+    def disable_signing(self) -> None:
+        """Neither sign nor check signatures any more (counters are kept)."""
+        s = self.mav.signing
+        s.secret_key = None
+        s.sign_outgoing = False
+        s.allow_unsigned_callback = None
+
+    @property
+    def signing_enabled(self) -> bool:
+        return self.mav.signing.secret_key is not None
+
+    # -- encode ----------------------------------------------------------------------------------
+
+    def encode(self, msg: Any) -> bytes:
+        """One MAVLink 2 frame for ``msg`` with this codec's ids and next sequence number."""
+        s = self.mav.signing
+        if s.sign_outgoing and s.secret_key is not None:
+            # pymavlink only adds 1 per frame; keep the timestamp near real time (spec).
+            s.timestamp = max(s.timestamp, signing_timestamp(self._wall_clock()))
+        try:
+            buf: bytes = msg.pack(self.mav)
+        except (struct.error, TypeError, ValueError, OverflowError) as exc:  # a field out of range
+            raise LinkError(f"cannot encode {msg.get_type()}: {exc}") from exc
+        self.mav.seq = (self.mav.seq + 1) % 256
+        self.stats["frames_out"] += 1
+        return buf
+
+    def next_statustext_id(self) -> int:
+        """A new STATUSTEXT id (1..65535) for a multi-chunk text."""
+        self._statustext_id = self._statustext_id % 65535 + 1
+        return self._statustext_id
+
+    # -- decode ----------------------------------------------------------------------------------
+
+    def decode(self, data: bytes) -> list[Any]:
+        """The good MAVLink messages in one datagram; bad data is counted, never raised."""
+        self.stats["datagrams"] += 1
+        mav = self.mav
+        try:
+            msgs = mav.parse_buffer(data)
+        except dialect.MAVError as exc:
+            # robust_parsing should make this impossible; keep the loop alive if it is not.
+            self._count_bad(str(exc), b"")
+            msgs = None
+        if mav.buf_len() > 0:
+            self.stats["truncated"] += 1
+        # Start every datagram clean: a frame never spans datagrams.
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = dialect.HEADER_LEN_V1 + 2
+        mav.have_prefix_error = False
+        if not msgs:
+            return []
+        good: list[Any] = []
+        m: Any
+        for m in msgs:
+            msg_id = m.get_msgId()
+            if msg_id == dialect.MAVLINK_MSG_ID_BAD_DATA:
+                self._count_bad(m.reason, m.data)
+            elif msg_id == dialect.MAVLINK_MSG_ID_UNKNOWN:
+                self.stats["unknown_id"] += 1
+            else:
+                self._count_seq(m)
+                good.append(m)
+        self.stats["frames_in"] += len(good)
+        return good
+
+    def _count_seq(self, m: Any) -> None:
+        h = m._header
+        key = (h.srcSystem, h.srcComponent)
+        last = self._last_seq.get(key)
+        if last is not None:
+            gap = (h.seq - last - 1) % 256
+            # A large "gap" is more likely a restart or reordering than 200 lost frames.
+            if gap < 128:
+                self.stats["lost_frames"] += gap
+        self._last_seq[key] = h.seq
+
+    def _count_bad(self, reason: str, data: bytes | bytearray) -> None:
+        if "Invalid signature" in reason:
+            signed = len(data) > 2 and data[0] == dialect.PROTOCOL_MARKER_V2 and data[2] & 1
+            self.stats["bad_signature" if signed else "unsigned"] += 1
+            return
+        for text, key in _REASONS:
+            if text in reason:
+                self.stats[key] += 1
+                return
+        self.stats["bad_other"] += 1
+        log.debug("bad MAVLink data: %s", reason)
+
+    def signing_counters(self) -> dict[str, int]:
+        """pymavlink's own signing counters (goodsig, badsig, unsigned accepted, rejected)."""
+        s = self.mav.signing
+        return {
+            "goodsig": s.goodsig_count, "badsig": s.badsig_count,
+            "unsigned_accepted": s.unsigned_count, "rejected": s.reject_count,
+        }  # fmt: skip

@@ -1,0 +1,1 @@
+"""The soilprobe MAVLink dialect: soilprobe.xml and the module generated from it."""

@@ -1,0 +1,265 @@
+"""Pure mapping between soilprobe's types and MAVLink messages (no I/O, no clock).
+
+Sample batches travel as SOILPROBE_SAMPLE_BATCH (int16 counts, up to 116 per frame); soil reports as
+one SOILPROBE_SOIL_REPORT per impact plus NAMED_VALUE_FLOAT/INT and a STATUSTEXT summary that any
+stock ground station shows. docs/wire.md is the reference for vendors.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any
+
+import numpy as np
+
+from onboard.errors import LinkError
+from onboard.impact import Flag
+from onboard.link.codec import MavCodec
+from onboard.link.dialect import soilprobe as dialect
+from onboard.link.imu import HighresImuAssembler, ImuConfig, highres_imu_to_sample
+from onboard.report import SoilClass, SoilReport
+from onboard.samples import SampleBatch
+
+__all__ = [
+    "MAX_SAMPLES_PER_BATCH", "NAMED_FLOATS", "NAMED_INTS", "HighresImuAssembler", "ImuConfig",
+    "batch_to_msg", "highres_imu_to_sample", "msg_to_batch", "msg_to_report", "report_summary",
+    "report_to_msg", "report_to_msgs", "statustext_msgs",
+]  # fmt: skip
+
+log = logging.getLogger(__name__)
+
+#: Length of SOILPROBE_SAMPLE_BATCH.samples (253-byte payload).
+MAX_SAMPLES_PER_BATCH = 116
+#: STATUSTEXT.text length (bytes) and the most chunks one text may take (chunk_seq is uint8).
+STATUSTEXT_LEN = 50
+_MAX_CHUNKS = 256
+
+_CLASS_TO_WIRE = {
+    SoilClass.UNKNOWN: dialect.SOILPROBE_SOIL_CLASS_UNKNOWN,
+    SoilClass.FRICTIONAL: dialect.SOILPROBE_SOIL_CLASS_FRICTIONAL,
+    SoilClass.COHESIVE: dialect.SOILPROBE_SOIL_CLASS_COHESIVE,
+    SoilClass.GRAVEL: dialect.SOILPROBE_SOIL_CLASS_GRAVEL,
+    SoilClass.MIXED: dialect.SOILPROBE_SOIL_CLASS_MIXED,
+}
+_WIRE_TO_CLASS = {v: k for k, v in _CLASS_TO_WIRE.items()}
+
+_FLAG_BITS = {
+    Flag.SATURATED.value: dialect.SOILPROBE_REPORT_FLAGS_SATURATED,
+    Flag.SAMPLES_MISSING.value: dialect.SOILPROBE_REPORT_FLAGS_SAMPLES_MISSING,
+    Flag.NO_REST.value: dialect.SOILPROBE_REPORT_FLAGS_NO_REST,
+    Flag.REBOUND.value: dialect.SOILPROBE_REPORT_FLAGS_REBOUND,
+    Flag.FIT_POOR.value: dialect.SOILPROBE_REPORT_FLAGS_FIT_POOR,
+    Flag.LOW_CONFIDENCE_CLASS.value: dialect.SOILPROBE_REPORT_FLAGS_LOW_CONFIDENCE_CLASS,
+    Flag.DEGRADED.value: dialect.SOILPROBE_REPORT_FLAGS_DEGRADED,
+}
+_OTHER_BIT = dialect.SOILPROBE_REPORT_FLAGS_OTHER
+_OTHER_FLAG = "other"
+
+# SoilReport field -> wire field, for the optional (None -> NaN) numbers.
+_OPTIONAL = {
+    "rho0_kgm3": "rho0", "rho_f_kgm3": "rho_f", "beta": "beta",
+    "fractional_density": "fractional_density", "sigma_c_pa": "sigma_c", "phi_deg": "phi",
+    "grain_size_mm": "grain_size", "cbr": "cbr", "resilient_modulus_mpa": "resilient_modulus",
+    "fit_rms_g": "fit_rms_g",
+}  # fmt: skip
+_REQUIRED = {
+    "class_confidence": "class_confidence", "impact_velocity_mps": "impact_velocity",
+    "penetration_depth_m": "penetration_depth", "peak_decel_g": "peak_decel_g",
+    "duration_s": "duration",
+}  # fmt: skip
+#: SoilReport.intervals keys carried on the wire (as <wire>_lo, <wire>_hi); others are not sent.
+INTERVAL_FIELDS = ("rho0_kgm3", "rho_f_kgm3", "beta", "sigma_c_pa", "phi_deg",
+                   "fractional_density", "cbr")  # fmt: skip
+
+#: NAMED_VALUE_FLOAT names -> SoilReport field (units: SI as in the field name; see docs/wire.md).
+NAMED_FLOATS = {
+    "V_IMP": "impact_velocity_mps", "DEPTH": "penetration_depth_m", "PEAK_G": "peak_decel_g",
+    "DURATION": "duration_s", "CLS_CONF": "class_confidence", "RHO0": "rho0_kgm3",
+    "RHO_F": "rho_f_kgm3", "BETA": "beta", "FRAC_D": "fractional_density",
+    "SIGMA_C": "sigma_c_pa", "PHI": "phi_deg", "GRAIN_MM": "grain_size_mm", "CBR": "cbr",
+    "MR_MPA": "resilient_modulus_mpa", "FIT_RMS_G": "fit_rms_g",
+}  # fmt: skip
+#: NAMED_VALUE_INT names (IMPACT first, so a ground station sees which impact follows).
+NAMED_INTS = ("IMPACT", "SOIL_CLS", "FLAGS", "MISSING")
+
+
+# -- sample batches ------------------------------------------------------------------------------
+
+
+def batch_to_msg(codec: MavCodec, batch: SampleBatch, sensor_id: int = 0, flags: int = 0) -> Any:
+    """SOILPROBE_SAMPLE_BATCH for ``batch`` (1..116 samples; seq sent mod 2**16)."""
+    n = int(batch.counts.size)
+    if not 1 <= n <= MAX_SAMPLES_PER_BATCH:
+        raise LinkError(f"counts: a batch frame holds 1..{MAX_SAMPLES_PER_BATCH} samples, got {n}")
+    if batch.t_first_us < 0:
+        raise LinkError(f"t_first_us: must be >= 0, got {batch.t_first_us}")
+    samples = batch.counts.astype(np.int16, copy=False).tolist()
+    samples.extend([0] * (MAX_SAMPLES_PER_BATCH - n))
+    return codec.mav.soilprobe_sample_batch_encode(
+        int(batch.t_first_us), int(batch.seq) % 65536, sensor_id, float(batch.rate_hz),
+        float(batch.scale_mps2), flags, n, samples,
+    )  # fmt: skip
+
+
+def msg_to_batch(msg: Any, recv_time_s: float, system_id: int) -> SampleBatch:
+    """SampleBatch of a SOILPROBE_SAMPLE_BATCH; LinkError if its count, rate or scale is invalid."""
+    n = int(msg.count)
+    if not 1 <= n <= MAX_SAMPLES_PER_BATCH:
+        raise LinkError(f"SOILPROBE_SAMPLE_BATCH.count: must be 1..{MAX_SAMPLES_PER_BATCH}, got {n}")
+    rate, scale = float(msg.rate), float(msg.scale)
+    if not (math.isfinite(rate) and rate > 0):
+        raise LinkError(f"SOILPROBE_SAMPLE_BATCH.rate: must be > 0 Hz, got {rate}")
+    if not (math.isfinite(scale) and scale != 0):
+        raise LinkError(f"SOILPROBE_SAMPLE_BATCH.scale: must be finite and non-zero, got {scale}")
+    return SampleBatch(
+        t_first_us=int(msg.time_usec),
+        seq=int(msg.seq),
+        rate_hz=rate,
+        scale_mps2=scale,
+        counts=np.asarray(msg.samples[:n], dtype=np.int16),
+        recv_time_s=recv_time_s,
+        system_id=system_id,
+    )
+
+
+# -- soil reports --------------------------------------------------------------------------------
+
+
+def _nan(x: float | None) -> float:
+    return math.nan if x is None else float(x)
+
+
+def _opt(x: float) -> float | None:
+    return None if math.isnan(x) else float(x)
+
+
+def _flag_bits(flags: list[str]) -> int:
+    bits = 0
+    for f in flags:
+        bits |= _FLAG_BITS.get(f, _OTHER_BIT)
+    return bits
+
+
+def _bits_to_flags(bits: int) -> list[str]:
+    out = [name for name, bit in _FLAG_BITS.items() if bits & bit]
+    if bits & _OTHER_BIT:
+        out.append(_OTHER_FLAG)
+    return out
+
+
+def report_to_msg(codec: MavCodec, report: SoilReport) -> Any:
+    """The SOILPROBE_SOIL_REPORT of one impact (all its fields in one frame)."""
+    t = report.t_contact_s
+    if not (math.isfinite(t) and t >= 0):
+        raise LinkError(f"t_contact_s: must be finite and >= 0 to go on the wire, got {t}")
+    version = report.model_version.encode("ascii", "replace")
+    if len(version) > 16:
+        log.warning("model_version %r cut to 16 characters on the wire", report.model_version)
+    kw: dict[str, Any] = {w: _nan(getattr(report, f)) for f, w in {**_OPTIONAL, **_REQUIRED}.items()}
+    for f in INTERVAL_FIELDS:
+        lo, hi = report.intervals.get(f, (math.nan, math.nan))
+        kw[f"{_OPTIONAL[f]}_lo"], kw[f"{_OPTIONAL[f]}_hi"] = float(lo), float(hi)
+    return codec.mav.soilprobe_soil_report_encode(
+        impact_id=int(report.impact_id) % 2**32,
+        t_contact_us=round(t * 1e6),
+        soil_class=_CLASS_TO_WIRE[report.soil_class],
+        flags=_flag_bits(report.flags),
+        missing_samples=min(int(report.missing_samples), 2**32 - 1),
+        model_version=version[:16],
+        **kw,
+    )
+
+
+def msg_to_report(msg: Any) -> SoilReport:
+    """The SoilReport carried by a SOILPROBE_SOIL_REPORT (float32 precision, NaN -> None)."""
+    intervals: dict[str, list[float]] = {}
+    for f in INTERVAL_FIELDS:
+        lo, hi = float(getattr(msg, f"{_OPTIONAL[f]}_lo")), float(getattr(msg, f"{_OPTIONAL[f]}_hi"))
+        if not (math.isnan(lo) or math.isnan(hi)):
+            intervals[f] = [lo, hi]
+    version = msg.model_version
+    if isinstance(version, bytes):
+        version = version.decode("ascii", "replace")
+    numbers: dict[str, Any] = {f: float(getattr(msg, w)) for f, w in _REQUIRED.items()}
+    numbers.update({f: _opt(float(getattr(msg, w))) for f, w in _OPTIONAL.items()})
+    return SoilReport(
+        impact_id=int(msg.impact_id),
+        t_contact_s=int(msg.t_contact_us) * 1e-6,
+        soil_class=_WIRE_TO_CLASS.get(int(msg.soil_class), SoilClass.UNKNOWN),
+        intervals=intervals,
+        flags=_bits_to_flags(int(msg.flags)),
+        missing_samples=int(msg.missing_samples),
+        model_version=str(version),
+        **numbers,
+    )
+
+
+def _fmt(x: float | None, spec: str, scale: float = 1.0) -> str | None:
+    if x is None or not math.isfinite(x):
+        return None
+    return format(x * scale, spec)
+
+
+def report_summary(report: SoilReport) -> str:
+    """One line for STATUSTEXT, e.g. ``SOIL#3 frictional 87% v12.3 z0.290 rf1650 sc12.0k phi34.0``.
+
+    Units: v m/s, z m, rf kg/m^3, sc kPa, phi deg; missing quantities are left out; flags last.
+    """
+    parts = [f"SOIL#{report.impact_id} {report.soil_class.value}"]
+    pieces = (
+        ("", _fmt(report.class_confidence, ".0f", 100.0), "%"),
+        ("v", _fmt(report.impact_velocity_mps, ".1f"), ""),
+        ("z", _fmt(report.penetration_depth_m, ".3f"), ""),
+        ("rf", _fmt(report.rho_f_kgm3, ".0f"), ""),
+        ("sc", _fmt(report.sigma_c_pa, ".1f", 1e-3), "k"),
+        ("phi", _fmt(report.phi_deg, ".1f"), ""),
+        ("cbr", _fmt(report.cbr, ".0f"), ""),
+    )
+    parts += [f"{label}{text}{unit}" for label, text, unit in pieces if text is not None]
+    if report.flags:
+        parts.append("!" + ",".join(report.flags))
+    return " ".join(parts)
+
+
+def statustext_msgs(codec: MavCodec, text: str, severity: int) -> list[Any]:
+    """STATUSTEXT frames for ``text``: one frame (id 0) up to 50 bytes, else 50-byte chunks sharing
+    a new id with chunk_seq 0, 1, ...; a text filling its last chunk exactly gets an empty chunk
+    after it (the end marker). Non-ASCII is replaced by '?'; beyond 256 chunks is cut."""
+    data = text.encode("ascii", "replace")
+    if len(data) <= STATUSTEXT_LEN:
+        return [codec.mav.statustext_encode(severity, data, 0, 0)]
+    chunks = [data[i : i + STATUSTEXT_LEN] for i in range(0, len(data), STATUSTEXT_LEN)]
+    if len(chunks[-1]) == STATUSTEXT_LEN:
+        chunks.append(b"")
+    if len(chunks) > _MAX_CHUNKS:
+        log.warning("STATUSTEXT of %d bytes cut to %d chunks", len(data), _MAX_CHUNKS)
+        chunks = chunks[: _MAX_CHUNKS - 1] + [b""]
+    text_id = codec.next_statustext_id()
+    return [codec.mav.statustext_encode(severity, c, text_id, i) for i, c in enumerate(chunks)]
+
+
+def report_to_msgs(codec: MavCodec, report: SoilReport) -> list[Any]:
+    """Everything sent to the ground for one impact, in this order: SOILPROBE_SOIL_REPORT,
+    NAMED_VALUE_INT (IMPACT, SOIL_CLS, FLAGS, MISSING), NAMED_VALUE_FLOAT for every finite
+    quantity of NAMED_FLOATS, and the STATUSTEXT summary (INFO; WARNING if flagged).
+
+    time_boot_ms of the named values is the contact time in sensor ms (mod 2**32), the same for
+    all of one impact, so a ground station can group them.
+    """
+    msgs = [report_to_msg(codec, report)]
+    t_ms = round(report.t_contact_s * 1e3) % 2**32
+    ints = (
+        report.impact_id % 2**31, _CLASS_TO_WIRE[report.soil_class],
+        _flag_bits(report.flags) - (2**32 if report.flags and _flag_bits(report.flags) >= 2**31 else 0),
+        min(report.missing_samples, 2**31 - 1),
+    )  # fmt: skip
+    for name, value in zip(NAMED_INTS, ints, strict=True):
+        msgs.append(codec.mav.named_value_int_encode(t_ms, name.encode(), int(value)))
+    for name, field in NAMED_FLOATS.items():
+        value = getattr(report, field)
+        if value is not None and math.isfinite(value):
+            msgs.append(codec.mav.named_value_float_encode(t_ms, name.encode(), float(value)))
+    severity = dialect.MAV_SEVERITY_WARNING if report.flags else dialect.MAV_SEVERITY_INFO
+    msgs += statustext_msgs(codec, report_summary(report), severity)
+    return msgs
