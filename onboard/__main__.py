@@ -9,6 +9,8 @@ import sys
 #: Subcommand -> module with ``add_arguments(parser)`` and ``run(args) -> int``.
 COMMANDS = {
     "forward": ("onboard.cli.forward", "simulate a penetration with the forward model"),
+    "recordings": ("onboard.cli.recordings", "list recorded impacts, export one as a trace CSV"),
+    "report": ("onboard.cli.report", "draw one recorded impact as a PNG"),
 }
 
 

@@ -25,15 +25,17 @@ from onboard.samples import SampleBatch
 #: Chunks this small lose little to a crash (a 4000-sample impact makes a few chunks).
 CHUNK_SIZE_BYTES = 16 * 1024
 POINTS_PER_MESSAGE = 1000
-#: Decimals kept in JSON per kind of number: 1 ns, 1 um/s^2, 1 um/s, 1 nm. Keeps JSON compact.
-_DECIMALS = {"t_s": 9, "depth_m": 9, "v_mps": 6}
-_DEFAULT_DECIMALS = 6
+#: Decimals kept in JSON: 1 ns, 0.1 um, 1 um/s and 1e-4 m/s^2 (1e-5 g; a count is ~1e-2 m/s^2).
+_DECIMALS = {"t_s": 9, "depth_m": 7, "v_mps": 6}
+_DEFAULT_DECIMALS = 4
 _SEQ_MOD = 1 << 16
 
 
 def new_writer(stream: BinaryIO) -> Writer:
-    """An MCAP writer with the project's settings (lz4: mcap depends on it; zstd may be absent)."""
-    return Writer(stream, chunk_size=CHUNK_SIZE_BYTES, compression=CompressionType.LZ4)
+    """An MCAP writer with the project's settings: lz4 chunks (mcap depends on lz4; zstandard may
+    be absent), CRCs on chunks and on the whole data section, so that any flipped byte is found."""
+    return Writer(stream, chunk_size=CHUNK_SIZE_BYTES, compression=CompressionType.LZ4,
+                  enable_crcs=True, enable_data_crcs=True)
 
 
 def to_ns(t_s: float) -> int:
@@ -146,4 +148,4 @@ def write_impact(dest: str | Path | BinaryIO, record: ImpactRecord) -> None:
         put(topics.SAMPLES, batch_message(b, prev),
             to_ns(b.recv_time_s) if b.recv_time_s > 0 else sensor_ns, sensor_ns)
         prev = b.seq
-    w.finish()
+    w.finish()  # type: ignore[no-untyped-call]

@@ -1,0 +1,125 @@
+"""One impact as a picture: measured deceleration against depth with the fitted model and its
+inertia / strength / friction partition (the paper's Fig. 3), velocity against time, and the soil
+report as text.
+
+matplotlib is imported lazily, and only its object API is used (Figure + the Agg canvas), so
+pyplot's global state and the user's backend are never touched.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, BinaryIO
+
+import numpy as np
+
+from onboard.analysis.result import Kinematics, ModelFit
+from onboard.errors import SoilprobeError
+from onboard.report import SoilReport
+from onboard.units import G0_MPS2
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+INSTALL_HINT = "pip install 'soilprobe[plot]'"
+
+
+class PlotUnavailable(SoilprobeError):
+    """matplotlib is not installed."""
+
+
+def _num(v: float | None, fmt: str, unit: str = "") -> str:
+    return "-" if v is None else f"{v:{fmt}}{unit}"
+
+
+def report_lines(r: SoilReport) -> list[str]:
+    """The soil report as short text lines (display units: g, ms, kPa, MPa)."""
+    def iv(name: str, scale: float = 1.0, fmt: str = ".3g") -> str:
+        lo_hi = r.intervals.get(name)
+        return "" if not lo_hi else f"  [{lo_hi[0] * scale:{fmt}}, {lo_hi[1] * scale:{fmt}}]"
+
+    kpa = None if r.sigma_c_pa is None else r.sigma_c_pa / 1e3
+    return [
+        f"impact {r.impact_id}   t_contact {r.t_contact_s:.6f} s",
+        f"class        {r.soil_class.value} ({r.class_confidence:.0%})",
+        f"impact speed {r.impact_velocity_mps:.2f} m/s",
+        f"depth        {r.penetration_depth_m:.3f} m" + iv("penetration_depth_m"),
+        f"peak decel   {r.peak_decel_g:.1f} g",
+        f"duration     {r.duration_s * 1e3:.1f} ms",
+        f"rho0         {_num(r.rho0_kgm3, '.0f', ' kg/m3')}" + iv("rho0_kgm3", fmt=".0f"),
+        f"rho_f        {_num(r.rho_f_kgm3, '.0f', ' kg/m3')}" + iv("rho_f_kgm3", fmt=".0f"),
+        f"beta         {_num(r.beta, '.4f')}" + iv("beta"),
+        f"rho_f/rho_s  {_num(r.fractional_density, '.3f')}",
+        f"sigma_c      {_num(kpa, '.2f', ' kPa')}" + iv("sigma_c_pa", 1e-3),
+        f"phi          {_num(r.phi_deg, '.1f', ' deg')}" + iv("phi_deg", fmt=".1f"),
+        f"grain size   {_num(r.grain_size_mm, '.2g', ' mm')}",
+        f"CBR          {_num(r.cbr, '.3g')}",
+        f"Mr           {_num(r.resilient_modulus_mpa, '.3g', ' MPa')}",
+        f"fit rms      {_num(r.fit_rms_g, '.2f', ' g')}",
+        f"missing      {r.missing_samples} samples",
+        f"flags        {', '.join(r.flags) if r.flags else '-'}",
+        f"model        {r.model_version}",
+    ]
+
+
+def impact_figure(report: SoilReport, trace: Kinematics | None, fit: ModelFit | None,
+                  width_px: int = 1600, height_px: int = 900, dpi: int = 100) -> Figure:
+    """The three-panel figure of one impact, ``width_px`` x ``height_px`` pixels at ``dpi``.
+
+    Raises PlotUnavailable if matplotlib is not installed.
+    """
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise PlotUnavailable(f"matplotlib is not installed: {INSTALL_HINT}") from None
+    fig = Figure(figsize=(width_px / dpi, height_px / dpi), dpi=dpi, layout="constrained")
+    FigureCanvasAgg(fig)
+    grid = fig.add_gridspec(2, 2, width_ratios=(2.2, 1.0), height_ratios=(1.6, 1.0))
+    ax_d = fig.add_subplot(grid[0, 0])
+    ax_v = fig.add_subplot(grid[1, 0])
+    ax_t = fig.add_subplot(grid[:, 1])
+
+    ax_d.set_title("Deceleration against depth")
+    if trace is not None:
+        ax_d.plot(trace.depth_m, trace.accel_mps2 / G0_MPS2, color="0.6", lw=3.0, label="measured")
+    if fit is not None:
+        ax_d.plot(fit.depth_m, fit.decel_mps2 / G0_MPS2, color="C3", lw=1.8, label="model fit")
+        for part, color in (("inertia", "C0"), ("strength", "C2"), ("friction", "C1")):
+            ax_d.plot(fit.depth_m, getattr(fit, f"{part}_mps2") / G0_MPS2, color=color, lw=1.2,
+                      ls="--", label=part)
+    if trace is None and fit is None:
+        ax_d.text(0.5, 0.5, "no trace recorded", ha="center", va="center",
+                  transform=ax_d.transAxes)
+    ax_d.set_xlabel("depth (m)")
+    ax_d.set_ylabel("deceleration (g)")
+    ax_d.grid(alpha=0.3)
+    if ax_d.get_legend_handles_labels()[0]:
+        ax_d.legend(loc="best", fontsize="small")
+
+    ax_v.set_title("Velocity against time from contact")
+    if trace is not None:
+        ax_v.plot(trace.t_s * 1e3, trace.v_mps, color="0.6", lw=3.0, label="measured")
+    if fit is not None and fit.t_s.size > 1:
+        ax_v.plot(fit.t_s * 1e3, np.gradient(fit.depth_m, fit.t_s), color="C3", lw=1.2,
+                  ls="--", label="model fit")
+    ax_v.set_xlabel("time from contact (ms)")
+    ax_v.set_ylabel("velocity (m/s)")
+    ax_v.grid(alpha=0.3)
+    if ax_v.get_legend_handles_labels()[0]:
+        ax_v.legend(loc="best", fontsize="small")
+
+    ax_t.set_axis_off()
+    ax_t.set_title("Soil report")
+    ax_t.text(0.0, 1.0, "\n".join(report_lines(report)), family="monospace", fontsize="medium",
+              va="top", ha="left", transform=ax_t.transAxes)
+    return fig
+
+
+def render_impact_png(dest: str | Path | BinaryIO, report: SoilReport, trace: Kinematics | None,
+                      fit: ModelFit | None, width_px: int = 1600, height_px: int = 900,
+                      dpi: int = 100) -> int:
+    """Draw the impact to a PNG file or binary stream; return the number of axes drawn."""
+    fig = impact_figure(report, trace, fit, width_px, height_px, dpi)
+    fig.savefig(dest, format="png", dpi=dpi)
+    return len(fig.axes)
