@@ -1,0 +1,175 @@
+"""From an impact's samples to the measured penetration: bias, contact, velocity and depth (pure).
+
+* The sensor's bias (and scale) come from the quiet segments: free fall reads 0, rest reads +g; a steady
+  descent (tether, drogue, water) reads +g before contact like the rest.
+* Velocity is integrated backwards from the rest at the end (the probe ends still), so the impact velocity
+  comes from the trace itself: v(t) = integral from t to the end of (a - g).
+* Contact is located to a fraction of a sample by fitting the onset: during cone entry the soil force
+  grows as (t - t_c)^2 (plus a cubic term), so a(t) = L + c2 (t - t_c)_+^2 + c3 (t - t_c)_+^3 is fitted
+  with t_c profiled (linear least squares inside a bounded scalar search).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import cumulative_trapezoid
+from scipy.optimize import minimize_scalar
+
+from onboard.analysis.result import Kinematics
+from onboard.impact import Flag, Impact
+from onboard.units import G0_MPS2
+
+FloatArray = NDArray[np.float64]
+
+
+class Descent(StrEnum):
+    FREE_FALL = "free_fall"
+    STEADY = "steady"
+    UNKNOWN = "unknown"
+
+
+@dataclass(frozen=True, slots=True)
+class MeasuredImpact:
+    """Kinematics of one impact, with the figures the report quotes (SI)."""
+
+    kinematics: Kinematics  # contact to stop
+    t_contact_s: float  # sensor time of contact
+    impact_velocity_mps: float
+    penetration_depth_m: float
+    duration_s: float
+    peak_decel_g: float  # peak soil specific force, in g (9.80665 m/s^2)
+    bias_mps2: float
+    scale: float
+    noise_mps2: float  # white-noise level estimated on the quiet segments
+    pre_level_mps2: float  # corrected specific force before contact (0 free fall, g steady)
+    descent: Descent
+    flags: frozenset[Flag]
+
+
+def _robust_std(x: FloatArray) -> float:
+    return float(1.4826 * np.median(np.abs(x - np.median(x)))) if x.size else math.nan
+
+
+def _onset_guess(raw: FloatArray, i_trig: int, dt: float) -> int:
+    """Index where the smoothed trace, walked back from the trigger, meets the quiet level."""
+    w = max(int(0.0005 / dt), 1)
+    quiet = raw[: max(i_trig - int(0.01 / dt), w + 8)]
+    head = quiet[: max(quiet.size // 2, 8)]
+    level, noise = float(np.median(head)), _robust_std(head)
+    seg = raw[: i_trig + 1]
+    smooth = np.convolve(seg, np.ones(w) / w, mode="same")
+    thr = level + 3.0 * max(noise, 1e-6) / math.sqrt(w)
+    below = np.flatnonzero(smooth[: i_trig] <= thr)
+    return int(below[-1]) if below.size else 0
+
+
+def _onset_fit(t: FloatArray, a: FloatArray, level: float, t_lo: float, t_hi: float,
+               t_end: float) -> float:
+    """Contact time from a fit of the force onset on samples t in [t_lo, t_end]; t_c within [t_lo, t_hi]."""
+    m = (t >= t_lo) & (t <= t_end)
+    tt, yy = t[m], a[m] - level
+
+    def cost(tc: float) -> float:
+        tau = np.clip(tt - tc, 0.0, None)
+        basis = np.column_stack([tau * tau, tau**3, tau**4])
+        coef, *_ = np.linalg.lstsq(basis, yy, rcond=None)
+        r = yy - basis @ coef
+        return float(r @ r)
+
+    # coarse scan first: the cost is not unimodal far from the onset
+    grid = np.linspace(t_lo, t_hi, 41)
+    costs = [cost(x) for x in grid]
+    j = int(np.argmin(costs))
+    lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)]
+    res = minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-8})
+    return float(res.x)
+
+
+def measure(impact: Impact, gravity_mps2: float, cone_length_m: float) -> MeasuredImpact:
+    """Correct, locate and integrate one impact. ``cone_length_m`` sizes the onset-fit window."""
+    t, raw = impact.t_s, impact.accel_mps2
+    g = gravity_mps2
+    flags = set(impact.flags)
+    i_trig, i_stop = impact.i_contact, impact.i_stop
+    dt = float(np.median(np.diff(t)))
+
+    # Quiet segments: before the onset and after the stop. The onset is found walking back from the
+    # trigger on a smoothed trace to where it meets the quiet level; contact lies a little before it.
+    i_onset = _onset_guess(raw, i_trig, dt)
+    lead = max(int(0.25 * (i_trig - i_onset)), int(0.001 / dt))
+    pre_raw = raw[: max(i_onset - lead, 0)]
+    rest_raw = raw[i_stop + int(0.003 / dt):] if Flag.NO_REST not in flags else raw[:0]
+    pre_med = float(np.median(pre_raw)) if pre_raw.size else math.nan
+    rest_mean = float(np.mean(rest_raw)) if rest_raw.size >= 10 else math.nan
+    if math.isfinite(pre_med) and abs(pre_med) < 0.5 * g:
+        descent = Descent.FREE_FALL
+        bias = float(np.mean(pre_raw))
+        scale = (rest_mean - bias) / g if math.isfinite(rest_mean) and g > 0 else 1.0
+        if not 0.8 < scale < 1.2:
+            scale = 1.0
+        pre_level = 0.0
+    elif math.isfinite(pre_med) and abs(pre_med - g) < 0.5 * g:
+        descent = Descent.STEADY
+        quiet = np.concatenate([pre_raw, rest_raw])
+        bias, scale, pre_level = float(np.mean(quiet)) - g, 1.0, g
+    else:
+        descent = Descent.UNKNOWN
+        bias = rest_mean - g if math.isfinite(rest_mean) else 0.0
+        scale, pre_level = 1.0, pre_med if math.isfinite(pre_med) else 0.0
+    a = (raw - bias) / scale
+    noise = _robust_std(np.concatenate([(pre_raw - bias) / scale - pre_level,
+                                        (rest_raw - bias) / scale - g]))
+
+    # Velocity backwards from rest; positive down. dv/dt = g - a.
+    cum = cumulative_trapezoid(a - g, t, initial=0.0)
+    v = cum[-1] - cum  # v(t) = integral_t^end (a - g) dt'
+    # contact: fit the onset, within the samples between the quiet stream and the trigger
+    v_guess = float(np.interp(t[i_trig], t, v))
+    burial_s = cone_length_m / max(v_guess, 0.05)
+    t_trig, t_on = float(t[i_trig]), float(t[i_onset])
+    t_lo = float(t[max(i_onset - 2 * lead, 0)])
+    # the polynomial onset holds over the first part of cone entry only (stage 1 ends at Lc)
+    t_end = max(t_on + 0.4 * burial_s, t_trig + 5 * dt)
+    t_c = _onset_fit(t, a, pre_level, t_lo, t_trig, t_end)
+    v0 = float(np.interp(t_c, t, v))
+
+    # stop: first zero crossing of v after the peak speed loss
+    i_c = int(np.searchsorted(t, t_c))
+    peak_i = i_c + int(np.argmax(a[i_c:i_stop + 1])) if i_stop > i_c else i_c
+    after = np.flatnonzero(v[peak_i:] <= 0.0)
+    if after.size:
+        j = peak_i + int(after[0])
+        # linear interpolation of the crossing between j-1 and j
+        t_stop = float(t[j - 1] + (t[j] - t[j - 1]) * v[j - 1] / (v[j - 1] - v[j])) if j > 0 else t[j]
+    else:
+        j, t_stop = t.size - 1, float(t[-1])
+        flags.add(Flag.NO_REST)
+    if after.size and np.min(v[j:], initial=0.0) < -max(0.03 * v0, 0.05):
+        flags.add(Flag.REBOUND)
+
+    # the penetration from contact to stop on the sample grid, starting exactly at t_c
+    sel = (t > t_c) & (t < t_stop)
+    tk = np.concatenate([[t_c], t[sel], [t_stop]])
+    ak = np.concatenate([[float(np.interp(t_c, t, a))], a[sel], [float(np.interp(t_stop, t, a))]])
+    vk = np.concatenate([[v0], v[sel], [0.0]])
+    zk = cumulative_trapezoid(vk, tk, initial=0.0)
+    soil_sf = ak - pre_level if descent is Descent.STEADY else ak
+    return MeasuredImpact(
+        kinematics=Kinematics(tk - t_c, ak, vk, zk),
+        t_contact_s=t_c,
+        impact_velocity_mps=v0,
+        penetration_depth_m=float(zk[-1]),
+        duration_s=t_stop - t_c,
+        peak_decel_g=float(np.max(soil_sf)) / G0_MPS2 if soil_sf.size else math.nan,
+        bias_mps2=bias,
+        scale=scale,
+        noise_mps2=noise,
+        pre_level_mps2=pre_level,
+        descent=descent,
+        flags=frozenset(flags),
+    )

@@ -1,0 +1,213 @@
+"""Impact detection on a continuous sample stream, a block at a time (pure: arrays in, Impacts out).
+
+An impact is armed when the specific force rises ``trigger_g`` above the level of the quiet stream
+before it (about 0 in free fall, about +g hanging, resting or in a steady descent), and closed once the
+probe has rested (specific force within ``rest_tol_g`` of +g) for ``rest_window_s``. The Impact holds
+``pre_s`` of samples before the trigger and the rest window after the stop.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from onboard.errors import ConfigError
+from onboard.impact import Flag, Impact
+from onboard.units import G0_MPS2
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class DetectorConfig:
+    """Trigger and windows. Times in s, thresholds in g (9.80665 m/s^2), gravity in m/s^2."""
+
+    gravity_mps2: float = 9.81
+    trigger_g: float = 3.0
+    pre_s: float = 0.08
+    rest_window_s: float = 0.03
+    rest_tol_g: float = 0.25
+    max_impact_s: float = 3.0
+
+    def __post_init__(self) -> None:
+        checks = {
+            "gravity_mps2": (0.0, 100.0), "trigger_g": (0.2, 1000.0), "pre_s": (0.005, 5.0),
+            "rest_window_s": (0.005, 2.0), "rest_tol_g": (0.01, 5.0), "max_impact_s": (0.05, 60.0),
+        }
+        for name, (lo, hi) in checks.items():
+            val = getattr(self, name)
+            if not (math.isfinite(val) and lo <= val <= hi):
+                raise ConfigError(name, f"must be within [{lo}, {hi}], got {val!r}")
+
+
+class ImpactDetector:
+    """Feed blocks with :meth:`push`; complete impacts come back as they close.
+
+    Holds a bounded history (``pre_s`` plus at most ``max_impact_s`` plus the rest window), so memory
+    stays fixed whatever the stream does.
+    """
+
+    def __init__(self, config: DetectorConfig, first_impact_id: int = 1) -> None:
+        self.config = config
+        self._next_id = first_impact_id
+        self._blocks: deque[tuple[FloatArray, FloatArray]] = deque()
+        self._armed_at: float | None = None  # trigger time (s) of the impact being collected
+        self._rest_since: float | None = None
+        self._level = math.nan  # quiet-stream level (m/s^2) before the trigger
+        self._last_t = -math.inf
+        self._rate_hz = math.nan
+
+    @property
+    def collecting(self) -> bool:
+        """True while an impact is open (armed, not yet closed)."""
+        return self._armed_at is not None
+
+    def push(self, t_s: FloatArray, accel_mps2: FloatArray) -> list[Impact]:
+        """Append samples (sensor time, s; specific force, m/s^2). Returns the impacts that closed."""
+        t = np.asarray(t_s, dtype=np.float64)
+        a = np.asarray(accel_mps2, dtype=np.float64)
+        keep = np.isfinite(t) & np.isfinite(a) & (t > self._last_t)
+        if not keep.all():
+            t, a = t[keep], a[keep]
+            order_ok = np.concatenate([[True], np.diff(t) > 0])
+            t, a = t[order_ok], a[order_ok]
+        if t.size == 0:
+            return []
+        if t.size > 1 and not math.isfinite(self._rate_hz):
+            self._rate_hz = 1.0 / float(np.median(np.diff(t)))
+        self._last_t = float(t[-1])
+        out: list[Impact] = []
+        start = 0
+        while start < t.size:
+            start = self._scan(t, a, start, out)
+        return out
+
+    def flush(self) -> Impact | None:
+        """Close the open impact, if any, as ``no_rest`` (the stream ended while it was moving)."""
+        return self._close(no_rest=True) if self._armed_at is not None else None
+
+    # -- internals -------------------------------------------------------------------------------
+
+    def _scan(self, t: FloatArray, a: FloatArray, start: int, out: list[Impact]) -> int:
+        """Process t[start:], appending at most one closed impact; return where to resume."""
+        cfg = self.config
+        g = cfg.gravity_mps2
+        if self._armed_at is None:
+            if not math.isfinite(self._level):
+                n0 = max(16, int(0.02 * self._rate_hz)) if math.isfinite(self._rate_hz) else 64
+                self._level = float(np.median(a[start:start + n0]))
+            above = np.flatnonzero(a[start:] > self._level + cfg.trigger_g * G0_MPS2)
+            if above.size == 0:
+                self._append(t[start:], a[start:])
+                self._update_level()
+                self._trim(float(t[-1]) - cfg.pre_s)
+                return t.size
+            i = start + int(above[0])
+            self._append(t[start:i], a[start:i])
+            self._update_level()
+            self._trim(float(t[i]) - cfg.pre_s)
+            self._armed_at = float(t[i])
+            self._rest_since = None
+            start = i
+        # collecting: look for a run of rest samples lasting rest_window_s
+        seg_t, seg_a = t[start:], a[start:]
+        quiet = np.abs(seg_a - g) <= cfg.rest_tol_g * G0_MPS2
+        end = seg_t.size
+        idx = 0
+        while idx < seg_t.size:
+            if self._rest_since is None:
+                nxt = np.flatnonzero(quiet[idx:])
+                if nxt.size == 0:
+                    break
+                idx += int(nxt[0])
+                self._rest_since = float(seg_t[idx])
+            brk = np.flatnonzero(~quiet[idx:])
+            run_end = idx + int(brk[0]) if brk.size else seg_t.size
+            done = np.flatnonzero(seg_t[idx:run_end] >= self._rest_since + cfg.rest_window_s)
+            if done.size:
+                end = idx + int(done[0]) + 1
+                self._append(seg_t[:end], seg_a[:end])
+                out.append(self._close(no_rest=False))
+                return start + end
+            if brk.size:
+                self._rest_since = None
+                idx = run_end
+            else:
+                break
+        self._append(seg_t, seg_a)
+        assert self._armed_at is not None
+        if float(seg_t[-1]) - self._armed_at > cfg.max_impact_s:
+            out.append(self._close(no_rest=True))
+        return t.size
+
+    def _append(self, t: FloatArray, a: FloatArray) -> None:
+        if t.size:
+            self._blocks.append((t.copy(), a.copy()))
+
+    def _update_level(self) -> None:
+        """Track the quiet level from the most recent ~20 ms (median: robust to spikes)."""
+        if not self._blocks:
+            return
+        tail = [b[1] for b in list(self._blocks)[-8:]]
+        recent = np.concatenate(tail)
+        n = max(16, int(0.02 * self._rate_hz)) if math.isfinite(self._rate_hz) else 64
+        self._level = float(np.median(recent[-n:]))
+
+    def _trim(self, t_keep_from: float) -> None:
+        while self._blocks and self._blocks[0][0][-1] < t_keep_from:
+            self._blocks.popleft()
+
+    def _close(self, no_rest: bool) -> Impact:
+        t = np.concatenate([b[0] for b in self._blocks])
+        a = np.concatenate([b[1] for b in self._blocks])
+        assert self._armed_at is not None
+        i_trig = int(np.searchsorted(t, self._armed_at))
+        rest_from = self._rest_since if (self._rest_since is not None and not no_rest) else t[-1]
+        i_stop = min(int(np.searchsorted(t, rest_from)), t.size - 1)
+        flags: set[Flag] = set()
+        missing = count_missing(t)
+        if missing:
+            flags.add(Flag.SAMPLES_MISSING)
+        if no_rest:
+            flags.add(Flag.NO_REST)
+        rate = self._rate_hz if math.isfinite(self._rate_hz) else 1.0 / float(np.median(np.diff(t)))
+        imp = Impact(self._next_id, t, a, rate, i_trig, i_stop, frozenset(flags), missing)
+        self._next_id += 1
+        self._armed_at = None
+        self._rest_since = None
+        # the rest segment is the new quiet level; keep it as pre-trigger history of the next impact
+        self._blocks.clear()
+        keep = t >= t[-1] - self.config.pre_s
+        self._blocks.append((t[keep], a[keep]))
+        self._update_level()
+        return imp
+
+
+def count_missing(t_s: FloatArray) -> int:
+    """Samples missing in time gaps longer than 1.5 sample periods (median period)."""
+    if t_s.size < 3:
+        return 0
+    dt = np.diff(t_s)
+    period = float(np.median(dt))
+    gaps = dt[dt > 1.5 * period]
+    return int(np.sum(np.rint(gaps / period) - 1))
+
+
+def detect_impacts(t_s: FloatArray, accel_mps2: FloatArray, config: DetectorConfig,
+                   block: int = 4096) -> list[Impact]:
+    """All impacts of a whole trace, fed block by block exactly as the live stream would be.
+
+    An impact still open at the end of the trace is closed with the ``no_rest`` flag.
+    """
+    det = ImpactDetector(config)
+    out: list[Impact] = []
+    for i in range(0, t_s.size, block):
+        out.extend(det.push(t_s[i:i + block], accel_mps2[i:i + block]))
+    last = det.flush()
+    if last is not None:
+        out.append(last)
+    return out
