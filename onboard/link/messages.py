@@ -1,6 +1,6 @@
 """Pure mapping between soilprobe's types and MAVLink messages (no I/O, no clock).
 
-Sample batches travel as SOILPROBE_SAMPLE_BATCH (int16 counts, up to 116 per frame); soil reports as
+Sample batches travel as SOILPROBE_SAMPLE_BATCH (int16 counts, up to 115 per frame); soil reports as
 one SOILPROBE_SOIL_REPORT per impact plus NAMED_VALUE_FLOAT/INT and a STATUSTEXT summary that any
 stock ground station shows. docs/wire.md is the reference for vendors.
 """
@@ -29,8 +29,8 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: Length of SOILPROBE_SAMPLE_BATCH.samples (253-byte payload).
-MAX_SAMPLES_PER_BATCH = 116
+#: Length of SOILPROBE_SAMPLE_BATCH.samples (254-byte payload).
+MAX_SAMPLES_PER_BATCH = 115
 #: STATUSTEXT.text length (bytes) and the most chunks one text may take (chunk_seq is uint8).
 STATUSTEXT_LEN = 50
 _MAX_CHUNKS = 256
@@ -88,7 +88,7 @@ NAMED_INTS = ("IMPACT", "SOIL_CLS", "FLAGS", "MISSING")
 
 
 def batch_to_msg(codec: MavCodec, batch: SampleBatch, sensor_id: int = 0, flags: int = 0) -> Any:
-    """SOILPROBE_SAMPLE_BATCH for ``batch`` (1..116 samples; seq sent mod 2**16)."""
+    """SOILPROBE_SAMPLE_BATCH for ``batch`` (1..115 samples; seq sent mod 2**16)."""
     n = int(batch.counts.size)
     if not 1 <= n <= MAX_SAMPLES_PER_BATCH:
         raise LinkError(f"counts: a batch frame holds 1..{MAX_SAMPLES_PER_BATCH} samples, got {n}")
@@ -97,8 +97,8 @@ def batch_to_msg(codec: MavCodec, batch: SampleBatch, sensor_id: int = 0, flags:
     samples = batch.counts.astype(np.int16, copy=False).tolist()
     samples.extend([0] * (MAX_SAMPLES_PER_BATCH - n))
     return codec.mav.soilprobe_sample_batch_encode(
-        int(batch.t_first_us), int(batch.seq) % 65536, sensor_id, float(batch.rate_hz),
-        float(batch.scale_mps2), flags, n, samples,
+        int(batch.t_first_us), int(batch.seq) % 65536, sensor_id, flags, n,
+        float(batch.rate_hz), float(batch.scale_mps2), samples,
     )  # fmt: skip
 
 

@@ -6600,22 +6600,22 @@ class MAVLink_soilprobe_sample_batch_message(MAVLink_message):
 
     id = MAVLINK_MSG_ID_SOILPROBE_SAMPLE_BATCH
     msgname = "SOILPROBE_SAMPLE_BATCH"
-    fieldnames = ["time_usec", "seq", "sensor_id", "rate", "scale", "flags", "count", "samples"]
-    ordered_fieldnames = ["time_usec", "rate", "scale", "seq", "samples", "sensor_id", "flags", "count"]
-    fieldtypes = ["uint64_t", "uint16_t", "uint8_t", "float", "float", "uint8_t", "uint8_t", "int16_t"]
+    fieldnames = ["time_usec", "seq", "sensor_id", "flags", "count", "rate", "scale", "samples"]
+    ordered_fieldnames = ["time_usec", "rate", "scale", "seq", "sensor_id", "flags", "count", "samples"]
+    fieldtypes = ["uint64_t", "uint16_t", "uint16_t", "uint16_t", "uint16_t", "float", "float", "int16_t"]
     fielddisplays_by_name: Dict[str, str] = {"flags": "bitmask"}
     fieldenums_by_name: Dict[str, str] = {"flags": "SOILPROBE_BATCH_FLAGS"}
     fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "rate": "Hz"}
-    native_format = bytearray(b"<QffHhBBB")
-    orders = [0, 3, 5, 1, 2, 6, 7, 4]
-    lengths = [1, 1, 1, 1, 116, 1, 1, 1]
-    array_lengths = [0, 0, 0, 0, 116, 0, 0, 0]
-    crc_extra = 161
-    unpacker = struct.Struct("<QffH116hBBB")
+    native_format = bytearray(b"<QffHHHHh")
+    orders = [0, 3, 4, 5, 6, 1, 2, 7]
+    lengths = [1, 1, 1, 1, 1, 1, 1, 115]
+    array_lengths = [0, 0, 0, 0, 0, 0, 0, 115]
+    crc_extra = 141
+    unpacker = struct.Struct("<QffHHHH115h")
     instance_field = "sensor_id"
-    instance_offset = 250
+    instance_offset = 18
 
-    def __init__(self, time_usec: int, seq: int, sensor_id: int, rate: float, scale: float, flags: int, count: int, samples: Sequence[int]):
+    def __init__(self, time_usec: int, seq: int, sensor_id: int, flags: int, count: int, rate: float, scale: float, samples: Sequence[int]):
         MAVLink_message.__init__(self, MAVLink_soilprobe_sample_batch_message.id, MAVLink_soilprobe_sample_batch_message.msgname)
         self._fieldnames = MAVLink_soilprobe_sample_batch_message.fieldnames
         self._instance_field = MAVLink_soilprobe_sample_batch_message.instance_field
@@ -6623,14 +6623,14 @@ class MAVLink_soilprobe_sample_batch_message(MAVLink_message):
         self.time_usec = time_usec
         self.seq = seq
         self.sensor_id = sensor_id
-        self.rate = rate
-        self.scale = scale
         self.flags = flags
         self.count = count
+        self.rate = rate
+        self.scale = scale
         self.samples = samples
 
     def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
-        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.rate, self.scale, self.seq, self.samples[0], self.samples[1], self.samples[2], self.samples[3], self.samples[4], self.samples[5], self.samples[6], self.samples[7], self.samples[8], self.samples[9], self.samples[10], self.samples[11], self.samples[12], self.samples[13], self.samples[14], self.samples[15], self.samples[16], self.samples[17], self.samples[18], self.samples[19], self.samples[20], self.samples[21], self.samples[22], self.samples[23], self.samples[24], self.samples[25], self.samples[26], self.samples[27], self.samples[28], self.samples[29], self.samples[30], self.samples[31], self.samples[32], self.samples[33], self.samples[34], self.samples[35], self.samples[36], self.samples[37], self.samples[38], self.samples[39], self.samples[40], self.samples[41], self.samples[42], self.samples[43], self.samples[44], self.samples[45], self.samples[46], self.samples[47], self.samples[48], self.samples[49], self.samples[50], self.samples[51], self.samples[52], self.samples[53], self.samples[54], self.samples[55], self.samples[56], self.samples[57], self.samples[58], self.samples[59], self.samples[60], self.samples[61], self.samples[62], self.samples[63], self.samples[64], self.samples[65], self.samples[66], self.samples[67], self.samples[68], self.samples[69], self.samples[70], self.samples[71], self.samples[72], self.samples[73], self.samples[74], self.samples[75], self.samples[76], self.samples[77], self.samples[78], self.samples[79], self.samples[80], self.samples[81], self.samples[82], self.samples[83], self.samples[84], self.samples[85], self.samples[86], self.samples[87], self.samples[88], self.samples[89], self.samples[90], self.samples[91], self.samples[92], self.samples[93], self.samples[94], self.samples[95], self.samples[96], self.samples[97], self.samples[98], self.samples[99], self.samples[100], self.samples[101], self.samples[102], self.samples[103], self.samples[104], self.samples[105], self.samples[106], self.samples[107], self.samples[108], self.samples[109], self.samples[110], self.samples[111], self.samples[112], self.samples[113], self.samples[114], self.samples[115], self.sensor_id, self.flags, self.count), force_mavlink1=force_mavlink1)
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.rate, self.scale, self.seq, self.sensor_id, self.flags, self.count, self.samples[0], self.samples[1], self.samples[2], self.samples[3], self.samples[4], self.samples[5], self.samples[6], self.samples[7], self.samples[8], self.samples[9], self.samples[10], self.samples[11], self.samples[12], self.samples[13], self.samples[14], self.samples[15], self.samples[16], self.samples[17], self.samples[18], self.samples[19], self.samples[20], self.samples[21], self.samples[22], self.samples[23], self.samples[24], self.samples[25], self.samples[26], self.samples[27], self.samples[28], self.samples[29], self.samples[30], self.samples[31], self.samples[32], self.samples[33], self.samples[34], self.samples[35], self.samples[36], self.samples[37], self.samples[38], self.samples[39], self.samples[40], self.samples[41], self.samples[42], self.samples[43], self.samples[44], self.samples[45], self.samples[46], self.samples[47], self.samples[48], self.samples[49], self.samples[50], self.samples[51], self.samples[52], self.samples[53], self.samples[54], self.samples[55], self.samples[56], self.samples[57], self.samples[58], self.samples[59], self.samples[60], self.samples[61], self.samples[62], self.samples[63], self.samples[64], self.samples[65], self.samples[66], self.samples[67], self.samples[68], self.samples[69], self.samples[70], self.samples[71], self.samples[72], self.samples[73], self.samples[74], self.samples[75], self.samples[76], self.samples[77], self.samples[78], self.samples[79], self.samples[80], self.samples[81], self.samples[82], self.samples[83], self.samples[84], self.samples[85], self.samples[86], self.samples[87], self.samples[88], self.samples[89], self.samples[90], self.samples[91], self.samples[92], self.samples[93], self.samples[94], self.samples[95], self.samples[96], self.samples[97], self.samples[98], self.samples[99], self.samples[100], self.samples[101], self.samples[102], self.samples[103], self.samples[104], self.samples[105], self.samples[106], self.samples[107], self.samples[108], self.samples[109], self.samples[110], self.samples[111], self.samples[112], self.samples[113], self.samples[114]), force_mavlink1=force_mavlink1)
 
 
 # Define name on the class for backwards compatibility (it is now msgname).
@@ -17393,7 +17393,7 @@ class MAVLink(object):
         m._header = MAVLink_header(msgId, incompat_flags, compat_flags, mlen, seq, srcSystem, srcComponent)
         return m
 
-    def soilprobe_sample_batch_encode(self, time_usec: int, seq: int, sensor_id: int, rate: float, scale: float, flags: int, count: int, samples: Sequence[int]) -> MAVLink_soilprobe_sample_batch_message:
+    def soilprobe_sample_batch_encode(self, time_usec: int, seq: int, sensor_id: int, flags: int, count: int, rate: float, scale: float, samples: Sequence[int]) -> MAVLink_soilprobe_sample_batch_message:
         """
         Consecutive accelerometer samples of one sensor, packed as int16
         counts. Value of sample i: samples[i] * scale (m/s/s),
@@ -17403,17 +17403,17 @@ class MAVLink(object):
 
         time_usec                 : Sensor time of the first sample (board clock, monotonic). [us] (type:uint64_t)
         seq                       : Batch sequence number per sensor, +1 per batch, wraps at 65536. Gaps mean lost batches. (type:uint16_t)
-        sensor_id                 : Sensor (accelerometer) id on the board, 0-based. (type:uint8_t)
+        sensor_id                 : Sensor (accelerometer) id on the board, 0-based. (type:uint16_t)
+        flags                     : Batch conditions. (type:uint16_t, values:SOILPROBE_BATCH_FLAGS)
+        count                     : Number of valid samples in samples[] (1 - 115); the rest is zero. (type:uint16_t)
         rate                      : Sample rate. [Hz] (type:float)
         scale                     : Value of one count in m/s/s. (type:float)
-        flags                     : Batch conditions. (type:uint8_t, values:SOILPROBE_BATCH_FLAGS)
-        count                     : Number of valid samples in samples[] (1 - 116); the rest is zero. (type:uint8_t)
-        samples                   : Samples in counts; the first count entries are valid. (type:int16_t)
+        samples                   : Samples in counts; the first count entries are valid. Last on the wire (every other field is at least 2 bytes wide), so MAVLink 2 cuts the zeros of a partial batch. (type:int16_t)
 
         """
-        return MAVLink_soilprobe_sample_batch_message(time_usec, seq, sensor_id, rate, scale, flags, count, samples)
+        return MAVLink_soilprobe_sample_batch_message(time_usec, seq, sensor_id, flags, count, rate, scale, samples)
 
-    def soilprobe_sample_batch_send(self, time_usec: int, seq: int, sensor_id: int, rate: float, scale: float, flags: int, count: int, samples: Sequence[int], force_mavlink1: bool = False) -> None:
+    def soilprobe_sample_batch_send(self, time_usec: int, seq: int, sensor_id: int, flags: int, count: int, rate: float, scale: float, samples: Sequence[int], force_mavlink1: bool = False) -> None:
         """
         Consecutive accelerometer samples of one sensor, packed as int16
         counts. Value of sample i: samples[i] * scale (m/s/s),
@@ -17423,15 +17423,15 @@ class MAVLink(object):
 
         time_usec                 : Sensor time of the first sample (board clock, monotonic). [us] (type:uint64_t)
         seq                       : Batch sequence number per sensor, +1 per batch, wraps at 65536. Gaps mean lost batches. (type:uint16_t)
-        sensor_id                 : Sensor (accelerometer) id on the board, 0-based. (type:uint8_t)
+        sensor_id                 : Sensor (accelerometer) id on the board, 0-based. (type:uint16_t)
+        flags                     : Batch conditions. (type:uint16_t, values:SOILPROBE_BATCH_FLAGS)
+        count                     : Number of valid samples in samples[] (1 - 115); the rest is zero. (type:uint16_t)
         rate                      : Sample rate. [Hz] (type:float)
         scale                     : Value of one count in m/s/s. (type:float)
-        flags                     : Batch conditions. (type:uint8_t, values:SOILPROBE_BATCH_FLAGS)
-        count                     : Number of valid samples in samples[] (1 - 116); the rest is zero. (type:uint8_t)
-        samples                   : Samples in counts; the first count entries are valid. (type:int16_t)
+        samples                   : Samples in counts; the first count entries are valid. Last on the wire (every other field is at least 2 bytes wide), so MAVLink 2 cuts the zeros of a partial batch. (type:int16_t)
 
         """
-        self.send(self.soilprobe_sample_batch_encode(time_usec, seq, sensor_id, rate, scale, flags, count, samples), force_mavlink1=force_mavlink1)
+        self.send(self.soilprobe_sample_batch_encode(time_usec, seq, sensor_id, flags, count, rate, scale, samples), force_mavlink1=force_mavlink1)
 
     def soilprobe_soil_report_encode(self, impact_id: int, t_contact_us: int, soil_class: int, class_confidence: float, impact_velocity: float, penetration_depth: float, peak_decel_g: float, duration: float, rho0: float, rho_f: float, beta: float, fractional_density: float, sigma_c: float, phi: float, grain_size: float, cbr: float, resilient_modulus: float, fit_rms_g: float, flags: int, missing_samples: int, rho0_lo: float, rho0_hi: float, rho_f_lo: float, rho_f_hi: float, beta_lo: float, beta_hi: float, sigma_c_lo: float, sigma_c_hi: float, phi_lo: float, phi_hi: float, fractional_density_lo: float, fractional_density_hi: float, cbr_lo: float, cbr_hi: float, model_version: bytes) -> MAVLink_soilprobe_soil_report_message:
         """

@@ -85,12 +85,12 @@
       <description>Consecutive accelerometer samples of one sensor, packed as int16 counts. Value of sample i: samples[i] * scale (m/s/s), specific force along the probe axis, positive toward the tail (+g at rest upright); time of sample i: time_usec + i * 1e6 / rate (us).</description>
       <field type="uint64_t" name="time_usec" units="us">Sensor time of the first sample (board clock, monotonic).</field>
       <field type="uint16_t" name="seq">Batch sequence number per sensor, +1 per batch, wraps at 65536. Gaps mean lost batches.</field>
-      <field type="uint8_t" name="sensor_id" instance="true">Sensor (accelerometer) id on the board, 0-based.</field>
+      <field type="uint16_t" name="sensor_id" instance="true">Sensor (accelerometer) id on the board, 0-based.</field>
+      <field type="uint16_t" name="flags" enum="SOILPROBE_BATCH_FLAGS" display="bitmask">Batch conditions.</field>
+      <field type="uint16_t" name="count">Number of valid samples in samples[] (1 - 115); the rest is zero.</field>
       <field type="float" name="rate" units="Hz">Sample rate.</field>
       <field type="float" name="scale">Value of one count in m/s/s.</field>
-      <field type="uint8_t" name="flags" enum="SOILPROBE_BATCH_FLAGS" display="bitmask">Batch conditions.</field>
-      <field type="uint8_t" name="count">Number of valid samples in samples[] (1 - 116); the rest is zero.</field>
-      <field type="int16_t[116]" name="samples">Samples in counts; the first count entries are valid.</field>
+      <field type="int16_t[115]" name="samples">Samples in counts; the first count entries are valid. Last on the wire (every other field is at least 2 bytes wide), so MAVLink 2 cuts the zeros of a partial batch.</field>
     </message>
     <message id="59801" name="SOILPROBE_SOIL_REPORT">
       <description>Everything the onboard analysis says about one impact, in one frame. NaN where a quantity does not apply or is not known.</description>
