@@ -67,8 +67,8 @@ def test_truncated_part_is_recovered_and_kept_aside(tmp_path, mcap_bytes, record
     assert not (folder / f"{stem}.mcap.part").exists()
     out = folder / f"{stem}.recovered.mcap"
     got = read_recording(out)  # a valid, finished file
-    assert got.report == record.analysis.report  # derived channels come first in the file
-    assert 0 < got.message_count < 50
+    assert got.report == record.analysis.report  # report and raw samples come first
+    assert len(got.batches) == 40 and 0 < got.message_count < 50
     assert got.metadata == record.metadata
     assert Recorder(folder).list() == [out]
     assert Recorder(folder).recover() == []  # nothing left to do
@@ -96,10 +96,12 @@ class Killer:
     def __init__(self, f):
         self.f, self.n = f, 0
     def write(self, b):
-        self.n += self.f.write(b)
-        if self.n > int(sys.argv[2]):
+        room = int(sys.argv[2]) - self.n
+        if len(b) > room:  # the kill lands in the middle of this write
+            self.f.write(bytes(b[:room]))
             self.f.flush()
             os.kill(os.getpid(), signal.SIGKILL)
+        self.n += self.f.write(b)
         return len(b)
     def tell(self):
         return self.f.tell()
@@ -113,7 +115,7 @@ Recorder(sys.argv[1]).record(paper_record())
 
 def test_kill_9_while_writing_leaves_only_a_part_that_recovers(tmp_path, mcap_bytes):
     folder = tmp_path / "rec"
-    proc = subprocess.run([sys.executable, "-c", _CRASH, str(folder), str(len(mcap_bytes) // 2)],
+    proc = subprocess.run([sys.executable, "-c", _CRASH, str(folder), str(len(mcap_bytes) // 8)],
                           cwd=ROOT, capture_output=True, timeout=60)
     assert proc.returncode == -9, proc.stderr.decode()
     rec = Recorder(folder)
@@ -125,7 +127,7 @@ def test_kill_9_while_writing_leaves_only_a_part_that_recovers(tmp_path, mcap_by
     (recovered,) = rec.list()
     assert recovered.name.endswith(".recovered.mcap")
     got = read_recording(recovered)
-    assert got.report is not None and len(got.batches) < 40
+    assert got.report is not None and 0 < len(got.batches) < 40  # report first, then samples
 
 
 def test_unwritable_folder_raises_recording_error(tmp_path, record):
@@ -188,3 +190,12 @@ def test_recovered_file_names_its_source(tmp_path, mcap_bytes):
     with open(folder / "x.recovered.mcap", "rb") as f:
         meta = {m.name: m.metadata for m in make_reader(f, validate_crcs=True).iter_metadata()}
     assert meta[topics.RECOVERY_METADATA_NAME]["source"] == "x.mcap.part"
+
+
+def test_metadata_the_caller_leaves_out_gets_defaults(tmp_path, record):
+    from dataclasses import replace
+
+    path = Recorder(tmp_path, wall_clock=clock(T0)).record(replace(record, metadata={"host": "p1"}))
+    meta = read_recording(path).metadata
+    assert meta["host"] == "p1" and meta["model_reading"] == "paper"
+    assert meta["software_version"] and meta["dialect_version"]

@@ -11,10 +11,12 @@ import contextlib
 import logging
 import math
 import os
+import socket
 import time
 from collections.abc import Callable
 from dataclasses import replace
 from datetime import UTC, datetime
+from importlib import metadata as pkg_metadata
 from pathlib import Path
 
 from onboard.errors import RecordingError
@@ -43,6 +45,16 @@ def _why(e: OSError) -> str:
     return e.strerror or str(e)
 
 
+def default_metadata() -> dict[str, str]:
+    """What a recording says about where it was made, where the caller does not say it."""
+    try:
+        version = pkg_metadata.version("soilprobe")
+    except pkg_metadata.PackageNotFoundError:
+        version = "unknown"
+    return {"software_version": version, "model_reading": "paper", "dialect_version": "unknown",
+            "host": socket.gethostname()}
+
+
 def _free_name(path: Path) -> Path:
     """``path``, or ``path`` with ``.1``, ``.2``... before the suffix if taken (never overwrite)."""
     if not path.exists():
@@ -55,11 +67,13 @@ def _free_name(path: Path) -> Path:
 
 class Recorder:
     """Writes impact recordings into ``folder`` (created when first needed). ``wall_clock`` gives
-    the UTC time (s since the epoch) that names the files."""
+    the UTC time (s since the epoch) that names the files. Metadata the caller leaves out
+    (software version, model reading, dialect version, host) gets :func:`default_metadata`."""
 
     def __init__(self, folder: str | Path, wall_clock: Callable[[], float] = time.time) -> None:
         self.folder = Path(folder)
         self._wall_clock = wall_clock
+        self._defaults = default_metadata()
 
     def _stem(self, impact_id: int) -> tuple[str, str]:
         t = self._wall_clock()
@@ -83,7 +97,8 @@ class Recorder:
         ``.part`` of this attempt is removed and nothing recorded before is touched.
         """
         stem, utc = self._stem(record.impact.impact_id)
-        record = replace(record, metadata={**record.metadata, "recorded_utc": utc})
+        record = replace(record, metadata={**self._defaults, **record.metadata,
+                                           "recorded_utc": utc})
         final = self._unused(stem)
         part = final.with_name(final.name + PART)
         created = False

@@ -2,8 +2,9 @@
 
 Message layout: one message per raw batch (sensor time as ``publish_time``, receive time as
 ``log_time``); the trace and the fit in pieces of at most :data:`POINTS_PER_MESSAGE` points; one
-report, one parameter message, one message per log line. The small derived channels are written
-first, so that a file cut short by a crash keeps the report in its first chunk.
+report, one parameter message, one message per log line. File order: report, parameters and log
+first, then the raw batches, then the trace and fit (which can be recomputed from the batches), so
+that a file cut short by a crash keeps the report and as many raw samples as possible.
 """
 
 from __future__ import annotations
@@ -133,12 +134,6 @@ def write_impact(dest: str | Path | BinaryIO, record: ImpactRecord) -> None:
 
     put(topics.REPORT, dumps(record.analysis.report.to_dict()))
     put(topics.PARAMS, dumps({k: float(v) for k, v in sorted(record.params.items())}))
-    if record.analysis.kinematics is not None:
-        for data in _trace_messages(record, record.analysis.kinematics):
-            put(topics.TRACE, data)
-    if record.analysis.fit is not None:
-        for data in _fit_messages(imp.impact_id, record.analysis.fit):
-            put(topics.FIT, data)
     for line in record.log_lines:
         ns = to_ns(line.time_s) if line.time_s > 0 else derived_ns
         put(topics.LOG, log_message(line, ns), ns, ns)
@@ -148,4 +143,10 @@ def write_impact(dest: str | Path | BinaryIO, record: ImpactRecord) -> None:
         put(topics.SAMPLES, batch_message(b, prev),
             to_ns(b.recv_time_s) if b.recv_time_s > 0 else sensor_ns, sensor_ns)
         prev = b.seq
+    if record.analysis.kinematics is not None:
+        for data in _trace_messages(record, record.analysis.kinematics):
+            put(topics.TRACE, data)
+    if record.analysis.fit is not None:
+        for data in _fit_messages(imp.impact_id, record.analysis.fit):
+            put(topics.FIT, data)
     w.finish()  # type: ignore[no-untyped-call]
