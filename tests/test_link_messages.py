@@ -225,3 +225,24 @@ def test_statustext_chunking(codecs: tuple[MavCodec, MavCodec]) -> None:
     assert exact[0].id != chunks[0].id
     (accented,) = lm.statustext_msgs(tx, "déjà", 6)
     assert accented.text == "d?j?"
+
+
+# -- heartbeat and commands ----------------------------------------------------------------------
+
+
+def test_drop_preset_command_and_ack() -> None:
+    from onboard.link import control
+
+    gcs, board = MavCodec(255, 190), MavCodec(1, control.COMPID_BOARD)
+    cmd = control.DropPreset(preset_index=2, v0_mps=12.5, confirmation=1)
+    (msg,) = _wire(gcs, board, [control.drop_preset_msg(gcs, 1, control.COMPID_BOARD, cmd)])
+    assert msg.command == 59800 == control.CMD_DROP_PRESET
+    assert control.is_for_me(msg, 1, control.COMPID_BOARD)
+    assert not control.is_for_me(msg, 1, control.COMPID_SERVICE)
+    assert control.read_drop_preset(msg) == cmd  # gravity 0 on the wire -> None (preset's own)
+    (ack,) = _wire(board, gcs, [control.command_ack_msg(board, msg, dialect.MAV_RESULT_ACCEPTED)])
+    assert (ack.command, ack.result, ack.target_system, ack.target_component) == (59800, 0, 255, 190)
+    bad = gcs.mav.command_long_encode(1, 158, 59800, 0, 1.5, 0, 0, 0, 0, 0, 0)
+    assert control.read_drop_preset(bad) is None
+    (hb,) = _wire(board, gcs, [control.heartbeat_msg(board)])
+    assert hb.autopilot == dialect.MAV_AUTOPILOT_INVALID and hb.get_srcComponent() == 158
