@@ -188,3 +188,16 @@ def test_writing_one_impact_is_fast(record):
         write_impact(buf, record)
         best = min(best, time.perf_counter() - t0)
     assert best < 0.05, f"{best * 1e3:.1f} ms"
+
+
+def test_non_finite_numbers_are_written_as_null(record):
+    report = replace(record.analysis.report, intervals={"phi_deg": [float("nan"), 48.0]},
+                     fit_rms_g=float("inf"))
+    rec = replace(record, params={"k0": float("nan"), "gravity_mps2": 9.81},
+                  analysis=replace(record.analysis, report=report))
+    buf = io.BytesIO()
+    write_impact(buf, rec)
+    got = read_recording(io.BytesIO(buf.getvalue()))
+    assert got.report.fit_rms_g is None and np.isnan(got.params["k0"])
+    assert got.params["gravity_mps2"] == 9.81
+    assert np.isnan(got.report.intervals["phi_deg"][0]) and got.report.intervals["phi_deg"][1] == 48

@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from onboard.__main__ import main
-from onboard.recorder import Recorder
+from onboard.recorder import Recorder, read_recording
 from onboard.recorder.sample_record import paper_record
 
 pytest.importorskip("matplotlib")
@@ -41,10 +41,9 @@ def test_report_cli_draws_a_png_of_the_expected_size(recording, tmp_path, capsys
     assert png_size(out.read_bytes()) == (1200, 700)
 
 
-def test_figure_has_three_panels_and_renders_to_a_stream():
-    rec = paper_record(impact_id=9)
-    a = rec.analysis
-    fig = impact_figure(a.report, a.kinematics, a.fit, width_px=800, height_px=600, dpi=100)
+def test_figure_of_a_recorded_impact_has_three_panels(recording):
+    a = read_recording(recording)
+    fig = impact_figure(a.report, a.trace, a.fit, width_px=800, height_px=600, dpi=100)
     assert len(fig.axes) == 3
     titles = [ax.get_title() for ax in fig.axes]
     assert titles == ["Deceleration against depth", "Velocity against time from contact",
@@ -52,7 +51,7 @@ def test_figure_has_three_panels_and_renders_to_a_stream():
     labels = fig.axes[0].get_legend_handles_labels()[1]
     assert labels == ["measured", "model fit", "inertia", "strength", "friction"]
     buf = io.BytesIO()
-    assert render_impact_png(buf, a.report, a.kinematics, a.fit, 800, 600, 100) == 3
+    assert render_impact_png(buf, a.report, a.trace, a.fit, 800, 600, 100) == 3
     assert png_size(buf.getvalue()) == (800, 600)
 
 

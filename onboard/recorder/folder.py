@@ -101,7 +101,7 @@ class Recorder:
                                            "recorded_utc": utc})
         final = self._unused(stem)
         part = final.with_name(final.name + PART)
-        created = False
+        created = finished = False
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
             with open(part, "xb") as f:
@@ -110,12 +110,14 @@ class Recorder:
                 f.flush()
                 os.fsync(f.fileno())
             os.replace(part, final)
+            finished = True
             _fsync_dir(self.folder)
         except OSError as e:
-            if created:
+            raise RecordingError(f"{self.folder}: cannot write {final.name} ({_why(e)})") from None
+        finally:
+            if created and not finished:  # our own half-written attempt, not a crash's leftover
                 with contextlib.suppress(OSError):
                     part.unlink()
-            raise RecordingError(f"{self.folder}: cannot write {final.name} ({_why(e)})") from None
         log.info("recorded impact %d to %s", record.impact.impact_id, final)
         return final
 

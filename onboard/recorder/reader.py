@@ -80,13 +80,20 @@ def _log_line(msg: dict[str, Any], log_time_ns: int) -> LogLine:
                    logger=str(msg["name"]), message=str(msg["message"]))
 
 
+def _report(d: dict[str, Any]) -> SoilReport:
+    # The writer stores a non-finite interval end as null; the report type wants a float (NaN).
+    ivs = d.get("intervals") or {}
+    d = dict(d, intervals={k: [float("nan") if x is None else x for x in v] for k, v in ivs.items()})
+    return SoilReport.from_dict(d)
+
+
 def decode(messages: list[tuple[str, Message]], metadata: dict[str, str]) -> RecordingContents:
     """Build the contents from (topic, message) pairs, in file order."""
     by_topic: dict[str, list[tuple[dict[str, Any], Message]]] = {}
     for topic, m in messages:
         by_topic.setdefault(topic, []).append((json.loads(m.data), m))
     reports = by_topic.get(topics.REPORT, [])
-    report = SoilReport.from_dict(reports[0][0]) if reports else None
+    report = _report(reports[0][0]) if reports else None
     trace_msgs = [d for d, _ in by_topic.get(topics.TRACE, [])]
     trace = Kinematics(**_arrays(trace_msgs, topics.TRACE_ARRAYS)) if trace_msgs else None
     info = {k: v for k, v in trace_msgs[0].items() if k not in topics.TRACE_ARRAYS
@@ -94,7 +101,8 @@ def decode(messages: list[tuple[str, Message]], metadata: dict[str, str]) -> Rec
     fit_msgs = [d for d, _ in by_topic.get(topics.FIT, [])]
     fit = ModelFit(**_arrays(fit_msgs, topics.FIT_ARRAYS)) if fit_msgs else None
     params_msgs = by_topic.get(topics.PARAMS, [])
-    params = {str(k): float(v) for k, v in params_msgs[0][0].items()} if params_msgs else {}
+    params = {str(k): float("nan") if v is None else float(v)
+              for k, v in params_msgs[0][0].items()} if params_msgs else {}
     return RecordingContents(
         report=report,
         batches=tuple(_batch(d, m.log_time) for d, m in by_topic.get(topics.SAMPLES, [])),

@@ -116,7 +116,7 @@ REPORT_SCHEMA = _report_schema()
 
 def params_schema(names: list[str]) -> dict[str, Any]:
     """The parameters in force, one number per name (probe, mu, K0, gravity, thresholds)."""
-    return _obj("soilprobe.Params", {n: {"type": "number"} for n in names}, list(names))
+    return _obj("soilprobe.Params", {n: {"type": ["number", "null"]} for n in names}, list(names))
 
 
 #: Topic -> (schema name, JSON schema); /service/params gets its schema per file from its names.

@@ -44,6 +44,17 @@ def to_ns(t_s: float) -> int:
     return max(0, round(t_s * 1e9)) if math.isfinite(t_s) else 0
 
 
+def finite_or_null(obj: Any) -> Any:
+    """``obj`` with every non-finite float (at any depth) replaced by None: JSON has no NaN."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite_or_null(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_or_null(v) for v in obj]
+    return obj
+
+
 def dumps(obj: dict[str, Any]) -> bytes:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
 
@@ -132,8 +143,8 @@ def write_impact(dest: str | Path | BinaryIO, record: ImpactRecord) -> None:
     def put(topic: str, data: bytes, log_ns: int = derived_ns, pub_ns: int = contact_ns) -> None:
         w.add_message(ch[topic], log_time=log_ns, data=data, publish_time=pub_ns)
 
-    put(topics.REPORT, dumps(record.analysis.report.to_dict()))
-    put(topics.PARAMS, dumps({k: float(v) for k, v in sorted(record.params.items())}))
+    put(topics.REPORT, dumps(finite_or_null(record.analysis.report.to_dict())))
+    put(topics.PARAMS, dumps(finite_or_null({k: float(v) for k, v in sorted(record.params.items())})))
     for line in record.log_lines:
         ns = to_ns(line.time_s) if line.time_s > 0 else derived_ns
         put(topics.LOG, log_message(line, ns), ns, ns)
