@@ -111,13 +111,16 @@ class Recorder:
                 os.fsync(f.fileno())
             os.replace(part, final)
             finished = True
-            _fsync_dir(self.folder)
         except OSError as e:
             raise RecordingError(f"{self.folder}: cannot write {final.name} ({_why(e)})") from None
         finally:
             if created and not finished:  # our own half-written attempt, not a crash's leftover
                 with contextlib.suppress(OSError):
                     part.unlink()
+        try:
+            _fsync_dir(self.folder)
+        except OSError as e:  # the file is complete; only the rename's durability is in doubt
+            log.warning("%s: cannot fsync the folder (%s)", self.folder, _why(e))
         log.info("recorded impact %d to %s", record.impact.impact_id, final)
         return final
 
