@@ -92,6 +92,18 @@ def main(argv: list[str] | None = None) -> int:
                 got += 1
         return got
 
+    dfa_tx = dialect.MAVLink(None, srcSystem=1, srcComponent=158)
+    dfa = [dfa_tx.debug_float_array_encode(1000 * i, b"ACC", 0, [float(x) for x in range(58)])
+           for i in range(256)]  # fmt: skip
+    dfa_stream = [dfa[i & 255].pack(dfa_tx) for i in range(n)]
+
+    def dec_raw_dfa() -> int:
+        got = 0
+        for f in dfa_stream:
+            got += len(raw_rx.parse_buffer(f) or ())
+        return got
+
+    dfa_rate = best_rate(dec_raw_dfa)
     rows = [
         ("encode", "pymavlink pack", best_rate(enc_raw), None),
         ("encode", "MavCodec.encode", best_rate(enc_ours), 0),
@@ -110,6 +122,8 @@ def main(argv: list[str] | None = None) -> int:
             ratio = f"  {rate / base:5.2f} x pymavlink"
         print(f"{kind} {name:24s} {rate / 1e3:8.1f} k frames/s {rate * N_SAMPLES / 1e6:7.2f} M samples/s"
               f"{ratio}")
+    print(f"decode DEBUG_FLOAT_ARRAY, raw   {dfa_rate / 1e3:8.1f} k frames/s "
+          f"{dfa_rate * 58 / 1e6:7.2f} M samples/s  (58 float32 per frame, for comparison)")
     assert rx.stats["bad_crc"] == 0 and rx.stats["frames_in"] > 0
     return 0
 

@@ -80,3 +80,12 @@ def test_main_rejects_bad_output(tmp_path: Path, capsys: pytest.CaptureFixture[s
         generate.main(["--output", str(tmp_path / "x.txt")])
     assert exc.value.code == 2
     assert "--output" in capsys.readouterr().err
+
+
+def test_wire_format_is_pinned() -> None:
+    """docs/wire.md states these; a change here breaks every board in the field."""
+    batch = dialect.MAVLink_soilprobe_sample_batch_message
+    report = dialect.MAVLink_soilprobe_soil_report_message
+    assert (batch.id, batch.crc_extra, batch.unpacker.format) == (59800, 141, "<QffHHHH115h")
+    assert (report.id, report.crc_extra, report.unpacker.size) == (59801, 110, 153)
+    assert dialect.MAV_CMD_SOILPROBE_DROP_PRESET == 59800
