@@ -39,13 +39,13 @@ class GrainModel:
     """Tuning of the contact model (dimensionless).
 
     ``mass_factor``: effective mass of a contact over the mass of one grain in a clast-supported
-    gravel (force chains lock several grains to the one the tip hits; 20 gives spikes of the order of
+    gravel (force chains lock several grains to the one the tip hits; 10 gives spikes of the order of
     the mean deceleration for 15 mm gravel, as in the paper's Fig. 1d); see
     :func:`effective_mass_factor` for a share f < 1. ``width_ratio``: contact travel over the grain diameter.
     ``spacing_sigma`` and ``size_sigma``: log-normal spreads of the spacing and of the diameter.
     """
 
-    mass_factor: float = 20.0
+    mass_factor: float = 10.0
     width_ratio: float = 0.25
     spacing_sigma: float = 0.25
     size_sigma: float = 0.2
