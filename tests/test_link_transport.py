@@ -63,6 +63,8 @@ def test_udp_replies_to_all_peers_without_remote(udp_pair: tuple[UdpTransport, U
 def test_udp_timeout_and_no_destination() -> None:
     with UdpTransport(bind=LOOP, remote=None) as lone:
         assert lone.recv(0.01) is None
+        assert lone.recv(0.0) is None
+        assert lone.stats["recv_errors"] == 0
         lone.send(b"nobody")
         assert lone.stats["no_destination"] == 1
         assert lone.rcvbuf_granted_bytes > 0
@@ -140,3 +142,25 @@ def test_memory_recv_wakes_on_send() -> None:
     a.send(b"after close")  # no receivers left: fine
     with pytest.raises(LinkError):
         b.recv(0.0)
+
+
+def test_udp_sample_batches_exact(udp_pair: tuple[UdpTransport, UdpTransport]) -> None:
+    """A burst of full sample-batch frames over real loopback sockets arrives bit-exact."""
+    import numpy as np
+
+    from onboard.link import messages as lm
+    from onboard.samples import SampleBatch
+
+    server, client = udp_pair
+    tx, rx = MavCodec(1, 158), MavCodec(1, 191)
+    rng = np.random.default_rng(1)
+    sent = [SampleBatch(i * 11_500, i, 10_000.0, 0.06, rng.integers(-32768, 32768, 115).astype(np.int16))
+            for i in range(200)]  # fmt: skip
+    for b in sent:
+        client.send(tx.encode(lm.batch_to_msg(tx, b)))
+    got = []
+    while len(got) < len(sent) and (dg := server.recv(2.0)) is not None:
+        got += [lm.msg_to_batch(m, 0.0, m.get_srcSystem()) for m in rx.decode(dg[0])]
+    assert [b.seq for b in got] == list(range(200))
+    assert all(np.array_equal(a.counts, b.counts) for a, b in zip(sent, got, strict=True))
+    assert rx.stats["lost_frames"] == 0 and rx.stats["bad_crc"] == 0

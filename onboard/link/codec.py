@@ -56,7 +56,8 @@ class MavCodec:
 
     ``mav`` is the dialect's ``MAVLink`` object, for building messages
     (``codec.mav.heartbeat_encode(...)``). ``stats`` counts frames and bad data by reason.
-    ``wall_clock`` (Unix s) only feeds the outgoing signing timestamp.
+    ``wall_clock`` (Unix s) only feeds the outgoing signing timestamp. Not thread-safe: one codec
+    per thread (or a lock around it).
     """
 
     def __init__(

@@ -121,7 +121,7 @@ class UdpTransport:
         try:
             self._sock.settimeout(max(0.0, timeout_s))
             data, raw_addr = self._sock.recvfrom(_MAX_DATAGRAM)
-        except TimeoutError:
+        except (TimeoutError, BlockingIOError):  # timeout_s == 0 makes the socket non-blocking
             return None
         except OSError as exc:  # e.g. ICMP port unreachable reported on Linux
             _log_error(self.stats, "recv_errors", "UDP receive", exc)
