@@ -20,7 +20,7 @@ from typing import Any
 from onboard.configfiles import load_probe, read_toml, soil_from_dict
 from onboard.errors import ConfigError, SoilprobeError
 from onboard.tracefile import write_trace_csv
-from sim_sitl.presets import PRESETS, SoilPreset, get_preset, preset_names
+from sim_sitl.presets import SoilPreset, get_preset, preset_names
 from sim_sitl.sensor import SensorModel
 from sim_sitl.synth import DESCENTS, SyntheticTrace, synthesize
 
@@ -119,4 +119,4 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-__all__ = ["PRESETS", "add_arguments", "load_soil_arg", "run", "sidecar_path", "write_outputs"]
+__all__ = ["add_arguments", "load_soil_arg", "run", "sidecar_path", "write_outputs"]
