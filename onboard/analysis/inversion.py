@@ -1,0 +1,369 @@
+"""The fast inversion: variable projection over beta with a bounded linear solve inside (pure).
+
+Once beta fixes the geometry, the soil's specific force is linear in x = (rho_f, sigma_c, rho0 tan phi):
+a(t) = B(z, v, dv/dt; beta) x / Mp (onboard.physics.force.force_basis). For each trial beta the normal
+equations of the weighted least-squares problem are built once and solved for every strength law (the
+class decides which strength parameters are free); the 1-D profile chi2(beta) is then searched (grid,
+then bounded Brent on log beta). No forward simulation runs inside the loop.
+
+The added-mass term uses dv/dt = g - a. Measured, that a is noisy and correlates with the residual
+(errors in variables, which biases beta up), so the term takes a smoothed a first and the model's own
+acceleration once a fit exists.
+
+Intervals (90 %): the profile over beta (delta chi2 <= 2.71 sigma_eff^2) joined with the linear
+covariance of x at each beta in that range; sigma_eff^2 is the residual variance inflated by the
+residuals' correlation time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize_scalar
+
+from onboard.analysis.fitdata import FitData
+from onboard.analysis.linsolve import LinearSolution, Tie, solve_bounded
+from onboard.physics.force import force_basis
+from onboard.physics.geometry import Constants, geometry
+from onboard.physics.params import Probe
+from onboard.units import RHO_SOLID_KGM3
+
+FloatArray = NDArray[np.float64]
+
+#: rho_f / rho_s stays near or below random close packing (paper §4); a margin above 0.64.
+RHO_F_MAX_FRACTION = 0.72
+RHO_F_MIN_FRACTION = 0.2
+PHI_MAX_DEG = 50.0
+SIGMA_C_MAX_PA = 5e6
+BETA_MIN, BETA_MAX = 0.003, 0.6
+Z90_1D = 1.6449  # two-sided 90 % normal quantile
+DCHI2_90 = 2.7055  # 90 % quantile of chi2 with 1 degree of freedom
+#: The fit may move the contact by up to this depth (the onset fit is good to a few um of depth at
+#: speed, ~0.2 mm at 3 m/s); the shift enters to first order, then exactly.
+SHIFT_MAX_M = 0.0015
+DZ_FD_M = 1e-6
+
+
+class StrengthLaw(StrEnum):
+    FRICTIONAL = "frictional"  # sigma_c = 0, phi free
+    COHESIVE = "cohesive"  # phi = 0 (undrained), sigma_c free
+    COHESIVE_FRICTIONAL = "cohesive_frictional"  # both free
+
+    @property
+    def columns(self) -> tuple[int, ...]:
+        return {"frictional": (0, 2), "cohesive": (0, 1), "cohesive_frictional": (0, 1, 2)}[self.value]
+
+
+@dataclass(frozen=True, slots=True)
+class BetaFit:
+    beta: float
+    chi2: float
+    x: FloatArray  # rho_f, sigma_c, rho0 tan(phi)
+    cov_unit: FloatArray  # covariance of x per unit noise variance (3x3)
+    shift_m: float = 0.0  # depth offset of the contact found by the fit (m)
+
+
+@dataclass(frozen=True, slots=True)
+class _Normal:
+    g: FloatArray
+    h: FloatArray
+    b: FloatArray
+    bz: FloatArray | None
+
+
+@dataclass(frozen=True, slots=True)
+class InversionResult:
+    """Like scipy's OptimizeResult: ``success`` False carries a message, never an exception."""
+
+    success: bool
+    message: str
+    law: StrengthLaw
+    beta: float = math.nan
+    rho_f_kgm3: float = math.nan
+    rho0_kgm3: float = math.nan
+    sigma_c_pa: float = math.nan
+    phi_deg: float = math.nan
+    intervals: dict[str, tuple[float, float]] = field(default_factory=dict)
+    chi2: float = math.nan
+    rms_mps2: float = math.nan
+    sigma_eff_mps2: float = math.nan
+    n_evals: int = 0
+    model_accel_mps2: FloatArray = field(default_factory=lambda: np.zeros(0))
+    profile: tuple[tuple[float, float], ...] = ()
+
+
+class _Problem:
+    """Normal equations per beta for one data set, shared by every strength law."""
+
+    def __init__(self, data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: float | None):
+        self.data, self.probe, self.g, self.rho0 = data, probe, gravity_mps2, rho0_kgm3
+        self.w = data.weight
+        self.y = data.accel_mps2
+        self.yy = float(self.y @ (self.w * self.y))
+        self.a_tilde = data.a_smooth_mps2
+        self.n_evals = 0
+
+    def basis(self, beta: float, a_tilde: FloatArray | None = None,
+              k: Constants | None = None) -> FloatArray:
+        d = self.data
+        k = k if k is not None else Constants.of(self.probe, beta)
+        geom = geometry(d.depth_m, self.probe, beta, k)
+        at = self.a_tilde if a_tilde is None else a_tilde
+        self.n_evals += 1
+        return force_basis(d.depth_m, d.v_mps, self.g - at, self.probe, beta, self.g, geom) / \
+            self.probe.mass_kg
+
+    def shift_contact(self, c_m: float) -> None:
+        """Move the contact c_m deeper along the measured path (the data's depth origin)."""
+        d = self.data
+        self.data = FitData(d.t_s, d.depth_m - c_m, d.v_mps, d.accel_mps2, d.weight, d.a_smooth_mps2)
+
+    def normal(self, beta: float, with_shift: bool = False) -> _Normal:
+        """Normal equations at beta; with the depth derivative of the basis for the contact shift."""
+        d = self.data
+        k = Constants.of(self.probe, beta)
+        b = self.basis(beta, k=k)
+        bz = None
+        if with_shift:
+            zp = d.depth_m + DZ_FD_M
+            geom = geometry(zp, self.probe, beta, k)
+            bz = (force_basis(zp, d.v_mps, self.g - self.a_tilde, self.probe, beta, self.g, geom)
+                  / self.probe.mass_kg - b) / DZ_FD_M
+        bw = b * self.w[:, None]
+        return _Normal(b.T @ bw, bw.T @ self.y, b, bz)
+
+    def solve(self, beta: float, law: StrengthLaw, nrm: _Normal, exact: bool = True) -> BetaFit:
+        """Linear solve at beta. If the normal equations carry dB/dz, solve once more with the contact
+        shift c as a fourth unknown (model B x - c dB/dz x, the first-order effect of a depth offset c,
+        bounded by SHIFT_MAX_M)."""
+        first = self._solve(beta, law, nrm.g, nrm.h, None, exact)
+        if nrm.bz is None:
+            return first
+        u = nrm.bz @ first.x  # d(model)/dz at the first solution
+        uw = u * self.w
+        gu = nrm.b.T @ uw
+        g4 = np.zeros((4, 4))
+        g4[:3, :3] = nrm.g
+        g4[:3, 3] = g4[3, :3] = -gu
+        g4[3, 3] = float(u @ uw)
+        h4 = np.append(nrm.h, -float(uw @ self.y))
+        return self._solve(beta, law, g4, h4, first, exact)
+
+    def _solve(self, beta: float, law: StrengthLaw, g_full: FloatArray, h_full: FloatArray,
+               first: BetaFit | None, exact: bool) -> BetaFit:
+        shift = first is not None
+        cols = list(law.columns) + ([3] if shift else [])
+        tan_max = math.tan(math.radians(PHI_MAX_DEG))
+        bound = {1: (0.0, SIGMA_C_MAX_PA), 3: (-SHIFT_MAX_M, SHIFT_MAX_M)}
+        if self.rho0 is None:
+            idx = cols
+            g, h, yy = g_full[np.ix_(idx, idx)], h_full[idx], self.yy
+            bound[0] = (RHO_F_MIN_FRACTION * RHO_SOLID_KGM3, RHO_F_MAX_FRACTION * RHO_SOLID_KGM3)
+            bound[2] = (0.0, math.inf)
+            ties = (Tie(j=idx.index(2), i=0, ratio=tan_max * (1 - beta)),) if 2 in idx else ()
+        else:
+            rho_f = self.rho0 / (1.0 - beta)
+            idx = cols[1:]
+            g = g_full[np.ix_(idx, idx)]
+            h = h_full[idx] - rho_f * g_full[idx, 0]
+            yy = self.yy - 2 * rho_f * h_full[0] + rho_f * rho_f * g_full[0, 0]
+            bound[2] = (0.0, self.rho0 * tan_max)
+            ties = ()
+        lo = np.array([bound[c][0] for c in idx])
+        hi = np.array([bound[c][1] for c in idx])
+        sol = solve_bounded(g, h, yy, lo, hi, ties, exact)
+        x = np.zeros(4)
+        if self.rho0 is not None:
+            x[0] = rho_f
+        x[idx] = sol.x
+        cov = _cov_full(sol, idx)
+        return BetaFit(beta, max(sol.chi2, 0.0), x[:3].copy(), cov[:3, :3].copy(), float(x[3]))
+
+
+def _cov_full(sol: LinearSolution, idx: list[int]) -> FloatArray:
+    cov = np.zeros((4, 4))
+    if sol.transform.shape[1]:
+        try:
+            inv = np.linalg.inv(sol.reduced_hessian)
+        except np.linalg.LinAlgError:
+            inv = np.linalg.pinv(sol.reduced_hessian)
+        sub = sol.transform @ inv @ sol.transform.T
+        cov[np.ix_(idx, idx)] = sub
+    return cov
+
+
+def _profile_search(prob: _Problem, laws: tuple[StrengthLaw, ...], grid: FloatArray
+                    ) -> dict[StrengthLaw, list[BetaFit]]:
+    out: dict[StrengthLaw, list[BetaFit]] = {law: [] for law in laws}
+    for beta in grid:
+        gh = prob.normal(float(beta))
+        for law in laws:
+            out[law].append(prob.solve(float(beta), law, gh, exact=False))
+    return out
+
+
+def _refine(prob: _Problem, law: StrengthLaw, lo_beta: float, hi_beta: float, xatol: float,
+            keep: list[BetaFit], with_shift: bool = False) -> BetaFit:
+    """Bounded Brent on log beta in [lo_beta, hi_beta]; widens the bracket while the optimum sits on
+    its edge. Every fit evaluated is appended to ``keep``."""
+    lo, hi = math.log(max(lo_beta, BETA_MIN)), math.log(min(hi_beta, BETA_MAX))
+    best: BetaFit | None = None
+    for _ in range(4):
+        seen: list[BetaFit] = []
+
+        def cost(lb: float, seen: list[BetaFit] = seen) -> float:
+            beta = math.exp(lb)
+            f = prob.solve(beta, law, prob.normal(beta, with_shift))
+            seen.append(f)
+            return f.chi2
+
+        minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": xatol})
+        keep.extend(seen)
+        best = min(seen + ([best] if best else []), key=lambda f: f.chi2)
+        lb = math.log(best.beta)
+        width = hi - lo
+        if lb - lo < 2 * xatol and lo > math.log(BETA_MIN) + 1e-9:
+            lo, hi = lo - width, lo + xatol
+        elif hi - lb < 2 * xatol and hi < math.log(BETA_MAX) - 1e-9:
+            lo, hi = hi - xatol, hi + width
+        else:
+            break
+        lo, hi = max(lo, math.log(BETA_MIN)), min(hi, math.log(BETA_MAX))
+    assert best is not None
+    return best
+
+
+def _sigma_eff2(prob: _Problem, best: BetaFit, n_params: int) -> tuple[float, float, FloatArray]:
+    """Residual variance per raw sample, inflated by the correlation time; and the model."""
+    b = prob.basis(best.beta)
+    model = b @ best.x
+    r = prob.y - model
+    # a block mean of k samples has variance sigma^2/k and weight k: each fit point contributes
+    # sigma^2 to chi2, so the degrees of freedom count fit points, not raw samples
+    dof = max(prob.w.size - n_params - 1, 1.0)
+    s2 = float(r @ (prob.w * r)) / dof
+    zr = r * np.sqrt(prob.w)
+    zr = zr - zr.mean()
+    den = float(zr @ zr)
+    tau = 1.0
+    if den > 0:
+        for lag in range(1, min(60, zr.size // 4)):
+            rho = float(zr[:-lag] @ zr[lag:]) / den
+            if rho <= 0:
+                break
+            tau += 2 * rho
+    return s2, s2 * tau, model
+
+
+def fit_laws(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: float | None,
+             laws: tuple[StrengthLaw, ...] = tuple(StrengthLaw)) -> dict[StrengthLaw, float]:
+    """Minimum chi2 of each strength law over a coarse beta grid (for classification)."""
+    prob = _Problem(data, probe, gravity_mps2, rho0_kgm3)
+    fits = _profile_search(prob, laws, np.geomspace(BETA_MIN, BETA_MAX, 14))
+    return {law: min(f.chi2 for f in fl) for law, fl in fits.items()}
+
+
+def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
+           rho0_kgm3: float | None = None) -> InversionResult:
+    """Fit beta, rho_f (or beta alone when rho0 is given), and the law's strength parameters."""
+    n_min = 12
+    if data.t_s.size < n_min:
+        return InversionResult(False, f"too few samples in the penetration ({data.t_s.size})", law)
+    prob = _Problem(data, probe, gravity_mps2, rho0_kgm3)
+    grid = np.geomspace(BETA_MIN, BETA_MAX, 10)
+    fits = _profile_search(prob, (law,), grid)[law]
+    j = int(np.argmin([f.chi2 for f in fits]))
+    keep: list[BetaFit] = []
+    best = _refine(prob, law, grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)], 0.03, keep)
+    # errors in variables: the model's own acceleration in the added-mass term from now on
+    prob.a_tilde = prob.basis(best.beta) @ best.x
+    # the contact, to first order in the depth offset, applied exactly to the data
+    f4 = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True))
+    prob.shift_contact(f4.shift_m)
+    # final search with the (residual) contact shift free at every beta
+    best = _refine(prob, law, best.beta * 0.9, best.beta / 0.9, 1e-3, keep, with_shift=True)
+    prob.a_tilde = prob.basis(best.beta) @ best.x
+    shift_total = f4.shift_m + best.shift_m
+    n_par = len(law.columns) + (1 if rho0_kgm3 is None else 0)
+    s2, s2_eff, model = _sigma_eff2(prob, best, n_par)
+    profile = _interval_profile(prob, law, best, s2_eff)
+    intervals = _intervals(profile, s2_eff, rho0_kgm3)
+    rho_f = float(best.x[0])
+    rho0 = rho0_kgm3 if rho0_kgm3 is not None else rho_f * (1 - best.beta)
+    phi = math.degrees(math.atan(best.x[2] / rho0)) if rho0 > 0 else math.nan
+    at_bound = []
+    if not BETA_MIN * 1.02 < best.beta < BETA_MAX / 1.02:
+        at_bound.append("beta at the edge of its range")
+    msg = "; ".join(at_bound) or "converged"
+    return InversionResult(
+        success=not at_bound, message=msg, law=law, beta=best.beta, rho_f_kgm3=rho_f, rho0_kgm3=rho0,
+        sigma_c_pa=float(best.x[1]), phi_deg=phi, intervals=intervals, chi2=best.chi2,
+        rms_mps2=math.sqrt(s2), sigma_eff_mps2=math.sqrt(s2_eff), n_evals=prob.n_evals,
+        model_accel_mps2=model, profile=tuple((f.beta, f.chi2) for f in profile),
+    )
+
+
+def _interval_profile(prob: _Problem, law: StrengthLaw, best: BetaFit, s2_eff: float
+                      ) -> list[BetaFit]:
+    """Fits (contact shift free) stepping out from the optimum on both sides of beta until the
+    profile leaves the 90 % range; the first point outside is kept for interpolation."""
+    centre = best
+    thr = centre.chi2 + DCHI2_90 * s2_eff
+    pts = [centre]
+    for direction in (-1.0, 1.0):
+        step, lb = 0.004, math.log(best.beta)
+        for _ in range(9):
+            lb += direction * step
+            beta = math.exp(lb)
+            if not BETA_MIN <= beta <= BETA_MAX:
+                break
+            f = prob.solve(beta, law, prob.normal(beta, with_shift=True))
+            pts.append(f)
+            if f.chi2 > thr:
+                break
+            step *= 2.0
+    return sorted(pts, key=lambda f: f.beta)
+
+
+def _intervals(profile: list[BetaFit], s2_eff: float, rho0_given: float | None
+               ) -> dict[str, tuple[float, float]]:
+    """Join, over the betas inside the profile range, each parameter's +-1.645 sd linear interval;
+    the range's ends are interpolated (in log beta) to where the profile crosses the threshold."""
+    centre = min(profile, key=lambda f: f.chi2)
+    thr = centre.chi2 + DCHI2_90 * s2_eff
+    inside: list[BetaFit] = [f for f in profile if f.chi2 <= thr] or [centre]
+    for f1, f2 in zip(profile, profile[1:], strict=False):
+        if (f1.chi2 <= thr) != (f2.chi2 <= thr):
+            a_in, a_out = (f1, f2) if f1.chi2 <= thr else (f2, f1)
+            w = (thr - a_in.chi2) / (a_out.chi2 - a_in.chi2)
+            lb = math.log(a_in.beta) + w * (math.log(a_out.beta) - math.log(a_in.beta))
+            x = a_in.x + w * (a_out.x - a_in.x)
+            inside.append(BetaFit(math.exp(lb), thr, x, a_in.cov_unit, a_in.shift_m))
+    acc: dict[str, list[float]] = {k: [] for k in ("beta", "rho_f_kgm3", "rho0_kgm3", "sigma_c_pa",
+                                                   "phi_deg")}
+    for f in inside:
+        acc["beta"].append(f.beta)
+        sd = np.sqrt(np.clip(np.diag(f.cov_unit) * s2_eff, 0, None))
+        rho_f, sig, xx = (float(v) for v in f.x)
+        for name, val, s in (("rho_f_kgm3", rho_f, sd[0]), ("sigma_c_pa", sig, sd[1])):
+            acc[name] += [val - Z90_1D * s, val + Z90_1D * s]
+        if rho0_given is None:
+            r0, r0_sd = rho_f * (1 - f.beta), float(sd[0]) * (1 - f.beta)
+        else:
+            r0, r0_sd = rho0_given, 0.0
+        acc["rho0_kgm3"] += [r0 - Z90_1D * r0_sd, r0 + Z90_1D * r0_sd]
+        if r0 > 0:  # phi = atan(X / rho0): first-order propagation of both
+            tphi = xx / r0
+            dphi = math.sqrt((sd[2] / r0) ** 2 + (tphi * r0_sd / r0) ** 2) / (1 + tphi * tphi)
+            phi = math.atan(tphi)
+            acc["phi_deg"] += [math.degrees(phi - Z90_1D * dphi), math.degrees(phi + Z90_1D * dphi)]
+    out: dict[str, tuple[float, float]] = {}
+    for name, vals in acc.items():
+        if vals:
+            lo, hi = max(min(vals), 0.0), max(vals)
+            out[name] = (lo, min(hi, 90.0) if name == "phi_deg" else hi)
+    return out
