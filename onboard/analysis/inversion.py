@@ -94,6 +94,7 @@ class InversionResult:
     n_evals: int = 0
     model_accel_mps2: FloatArray = field(default_factory=lambda: np.zeros(0))
     profile: tuple[tuple[float, float], ...] = ()
+    contact_shift_m: float = 0.0  # how much deeper than the onset fit the fit put the contact (m)
 
 
 class _Problem:
@@ -304,6 +305,7 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
         sigma_c_pa=float(best.x[1]), phi_deg=phi, intervals=intervals, chi2=best.chi2,
         rms_mps2=math.sqrt(s2), sigma_eff_mps2=math.sqrt(s2_eff), n_evals=prob.n_evals,
         model_accel_mps2=model, profile=tuple((f.beta, f.chi2) for f in profile),
+        contact_shift_m=shift_total,
     )
 
 

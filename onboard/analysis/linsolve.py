@@ -69,7 +69,7 @@ def solve_bounded(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: F
     """
     n = h.size
     try:
-        xu = np.linalg.solve(g, h)
+        xu: FloatArray | None = np.asarray(np.linalg.solve(g, h), dtype=np.float64)
     except np.linalg.LinAlgError:
         xu = None
     if xu is not None and np.all(xu >= lo) and np.all(xu <= hi) and all(
