@@ -19,7 +19,10 @@ def test_matches_a_general_solver_on_random_problems() -> None:
         ties = (Tie(j=1, i=0, ratio=0.8),)
         sol = solve_bounded(g, h, yy, lo, hi, ties)
         cons = [{"type": "ineq", "fun": lambda x: 0.8 * x[0] - x[1]}]
-        ref = minimize(lambda x, g=g, h=h, yy=yy: float(yy - 2 * x @ h + x @ g @ x), np.zeros(3), method="SLSQP",
+        def chi2(x: np.ndarray, g: np.ndarray = g, h: np.ndarray = h, yy: float = yy) -> float:
+            return float(yy - 2 * x @ h + x @ g @ x)
+
+        ref = minimize(chi2, np.zeros(3), method="SLSQP",
                        bounds=list(zip([0, 0, None], [1, None, 2], strict=True)), constraints=cons,
                        options={"ftol": 1e-12, "maxiter": 500})
         assert sol.chi2 <= ref.fun + 1e-6 * (1 + abs(ref.fun))
