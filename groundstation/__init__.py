@@ -1,0 +1,1 @@
+"""Ground station: follow soilprobe payloads over MAVLink (``python -m groundstation``)."""
