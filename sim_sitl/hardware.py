@@ -133,6 +133,7 @@ class HardwareLoop:
         self._t_start: float | None = None
         self._next_heartbeat = 0.0
         self._last_accepted: tuple[tuple[Any, ...], int, float] | None = None
+        self._limit_s = math.inf  # no samples beyond this clock time since start (run's duration)
 
     # -- time ------------------------------------------------------------------------------------
 
@@ -141,8 +142,8 @@ class HardwareLoop:
         return 0.0 if self._t_start is None else self.clock() - self._t_start
 
     def sensor_now_s(self) -> float:
-        """The board time that is due now (s)."""
-        return self.board.t0_s + self.elapsed_s()
+        """The board time that is due now (s), never beyond the run's duration."""
+        return self.board.t0_s + min(self.elapsed_s(), self._limit_s)
 
     # -- one tick --------------------------------------------------------------------------------
 
@@ -257,6 +258,8 @@ class HardwareLoop:
             stop: Callable[[], bool] | None = None) -> None:  # fmt: skip
         """Tick until ``duration_s`` (clock s) has passed, ``exit_after_drops`` drops have
         stopped plus REST_AFTER_DROPS_S of rest, or ``stop()`` is true; then flush."""
+        if duration_s is not None:
+            self._limit_s = duration_s
         self.step()
         next_tick = self.clock() + self.tick_s
         while True:
@@ -276,15 +279,11 @@ class HardwareLoop:
                 self.stats["late_ticks"] += 1
                 next_tick = self.clock() + self.tick_s
             self.step()
-        self.finish(duration_s)
+        self.finish()
 
-    def finish(self, duration_s: float | None = None) -> None:
-        """Send the samples due (up to ``duration_s`` after the start if given) and any partial
-        batch or held-back datagram."""
-        t = self.sensor_now_s()
-        if duration_s is not None:
-            t = min(t, self.board.t0_s + duration_s)
-        self._send_samples(t, final=True)
+    def finish(self) -> None:
+        """Send the samples due and any partial batch or held-back datagram."""
+        self._send_samples(self.sensor_now_s(), final=True)
 
     def sent_trace(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Every sample batched so far (``record_sent``): board time (s), counts * lsb (m/s^2)."""
