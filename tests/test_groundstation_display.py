@@ -1,0 +1,106 @@
+"""Ground station text (pure): the report table, status lines, parameter and drop lines, the log record."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from test_groundstation_station import report
+
+from groundstation import display
+from groundstation.log import record_line, report_record, utc_iso
+from groundstation.station import PayloadStatus
+from onboard.link.dialect import soilprobe as dialect
+from onboard.report import SoilReport
+
+ROW_LABELS = ("rho0", "rho_f", "beta", "fractional density", "sigma_c", "phi", "grain size", "CBR",
+              "Mr", "fit RMS")  # fmt: skip
+
+
+def test_report_table_headline_rows_and_units() -> None:
+    lines = display.format_report(report(), 1).splitlines()
+    assert lines[0] == (
+        "impact 3 (sys 1)  cohesive (0.97)  v 8.02 m/s  depth 0.213 m  peak 41.2 g  duration 34.0 ms"
+    )
+    rows = {line.split()[0] if not line.startswith("  fractional") else "fractional density": line
+            for line in lines[1:]}  # fmt: skip
+    assert [r for r in ROW_LABELS if r.split()[0] not in rows and r not in rows] == []
+    assert "40.00 kPa" in rows["sigma_c"] and "90 % [35.00, 45.00]" in rows["sigma_c"]
+    assert "1750 kg/m3" in rows["rho0"] and "[1700, 1800]" in rows["rho0"]
+    assert "90 %" not in rows["rho_f"]  # no interval sent for it here
+    assert rows["phi"].split()[1:] == ["-", "deg"]  # unknown
+    assert "46.0 MPa" in rows["Mr"] and "0.52 g" in rows["fit"]
+    assert rows["flags"].split() == ["flags", "fit_poor"]
+    assert lines[-1].split() == ["model", "paper-1"]
+
+
+def test_report_table_values_are_aligned() -> None:
+    lines = display.format_report(report(), 1).splitlines()[1:11]
+    # Values end in the same column (right-aligned), units start in the same column.
+    ends = {line.index(" ", 21) for line in lines}
+    assert len(ends) == 1
+
+
+def test_report_table_flags_none_missing_samples_and_nan() -> None:
+    r = report(flags=[], missing_samples=4, intervals={}, duration_s=math.nan, cbr=None)
+    text = display.format_report(r, 2)
+    assert "(sys 2)" in text and "duration - ms" in text and "90 %" not in text
+    assert "missing samples    4" in text and "flags              none" in text
+    assert [x for x in text.splitlines() if x.split()[0] == "CBR"][0].split()[1] == "-"
+
+
+def _status(**kw: object) -> PayloadStatus:
+    base: dict[str, object] = dict(
+        system_id=1, addr=("127.0.0.1", 40000), heartbeat_age_s=0.42, link_ok=True, state="ACTIVE",
+        frames=250, frames_per_s=12.04, lost_frames=3, loss_fraction=3 / 253, samples_per_s=10000,
+        probe_samples_lost=7, frames_dropped=0, reports=2,
+    )  # fmt: skip
+    base.update(kw)
+    return PayloadStatus(**base)  # type: ignore[arg-type]
+
+
+def test_status_line() -> None:
+    line = display.format_status(_status())
+    assert line.startswith("sys 1 127.0.0.1:40000  ok  heartbeat 0.4 s ago (ACTIVE)")
+    assert "12.0 frames/s" in line and "loss 1.2 % (3 lost of 253)" in line
+    assert "probe 10000 samples/s, 7 lost, 0 frames dropped" in line and line.endswith("reports 2")
+    unknown = dict(heartbeat_age_s=None, samples_per_s=None, probe_samples_lost=None,
+                   frames_dropped=None, addr=None)  # fmt: skip
+    quiet = display.format_status(_status(link_ok=False, **unknown))
+    assert "sys 1 ?  LOST  no heartbeat" in quiet and "probe ? samples/s  reports" in quiet
+
+
+def test_statustext_line() -> None:
+    assert display.format_text(2, "SOIL#1 cohesive") == "[sys 2] SOIL#1 cohesive"
+    assert display.format_text(2, "cut", complete=False) == "[sys 2] cut..."
+
+
+def test_param_lines() -> None:
+    real, i32 = dialect.MAV_PARAM_TYPE_REAL32, dialect.MAV_PARAM_TYPE_INT32
+    assert display.format_param_set("DET_G", 0.1, 0.10000000149011612, real) == "DET_G = 0.1 (ok)"
+    assert display.format_param_set("DET_G", 0.2, 0.1, real) == "DET_G refused, still 0.1"
+    assert display.format_param_set("RATE", 5.0, 5.0, i32) == "RATE = 5 (ok)"
+    assert display.format_param_set("RATE", 5.5, 5.0, i32) == "RATE refused, still 5"
+    assert display.format_param_set("NOPE", 1.0, None, real) == "NOPE: no answer"
+    table = display.format_params([("A", 1.5, real), ("LONG_NAME", 3.0, i32)]).splitlines()
+    assert table == ["A          1.5", "LONG_NAME  3"]
+
+
+def test_drop_line() -> None:
+    assert display.format_drop("cohesive", 1, 1, dialect.MAV_RESULT_ACCEPTED) == (
+        "drop cohesive (preset 1) on sys 1: ACCEPTED"
+    )
+    assert display.format_drop("mixed", 4, 2, None).endswith("sys 2: no answer")
+    assert display.format_drop("mixed", 4, 2, dialect.MAV_RESULT_DENIED).endswith("DENIED")
+
+
+def test_log_record_round_trips_to_a_soil_report() -> None:
+    r = report(intervals={"beta": [0.04, math.nan]})
+    rec = report_record(r, 2, 1_800_000_000.25)
+    assert rec["system_id"] == 2 and rec["received_utc"] == "2027-01-15T08:00:00.250000Z"
+    assert rec["intervals"]["beta"] == [0.04, None]  # strict JSON, no NaN
+    back = json.loads(record_line(rec))
+    assert back == rec
+    del back["system_id"], back["received_utc"], back["intervals"]
+    assert SoilReport.from_dict(back) == report(intervals={})
+    assert utc_iso(0.0) == "1970-01-01T00:00:00.000000Z"
