@@ -71,10 +71,11 @@ def _end_us(b: SampleBatch) -> float:
 def trace_batches(t_s: NDArray[np.float64], accel_mps2: NDArray[np.float64],
                   max_samples: int = MAX_SAMPLES_PER_BATCH) -> tuple[SampleBatch, ...]:  # fmt: skip
     """A trace (s, m/s^2) as int16 batches from seq 0; times from max(t_s[0], 0) on a regular
-    grid at 1 / median(dt). Quantised as the module docstring says (error <= lsb / 2)."""
+    grid at 1 / median(dt) (to 1 mHz). Quantised as the module docstring says (error <= lsb / 2)."""
     if t_s.size < 2:
         raise TraceError("a trace needs at least 2 samples to give a sample rate")
-    rate = 1.0 / float(np.median(np.diff(t_s)))
+    # CSV times carry 1 ns; keep the rate to 1 mHz so that 10 kHz reads as 10000, not 10000.0000011
+    rate = round(1.0 / float(np.median(np.diff(t_s))), 3)
     peak = float(np.max(np.abs(accel_mps2)))
     lsb = DEFAULT_CSV_LSB_MPS2 if peak <= 32767 * DEFAULT_CSV_LSB_MPS2 else peak / 32767
     counts = np.clip(np.rint(accel_mps2 / lsb), -32768, 32767).astype(np.int16)
@@ -143,6 +144,8 @@ def plan_campaign(sources: Sequence[ReplaySource], gap_s: float = 0.5,
     end_us: float | None = None
     next_seq = 0
     for src in sources:
+        if not src.batches:
+            raise ConfigError("FILE", f"{src.name}: no sample batches to replay")
         first = src.batches[0]
         start_us = min(b.t_first_us for b in src.batches)
         n_pad = round(gap_s * first.rate_hz)
