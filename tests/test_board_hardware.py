@@ -198,3 +198,31 @@ def test_cli_sigterm_exits_cleanly_and_writes_csv(tmp_path: Path) -> None:
     assert proc.returncode == 0, err.decode()
     t, _ = read_trace_csv(csv)
     assert t.size > 500
+
+
+def test_cli_signs_with_key_file(tmp_path: Path) -> None:
+    key = bytes(range(32))
+    key_file = tmp_path / "key.hex"
+    key_file.write_text(key.hex() + "\n")
+    with UdpTransport(("127.0.0.1", 0), None) as rx:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "sim_sitl", "hardware", "--duration", "0.5", "--rate-hz", "2000",
+             "--target", f"127.0.0.1:{rx.local_addr[1]}", "--key", str(key_file)],
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        signed, plain = MavCodec(255, 190, key), MavCodec(255, 190, bytes(32))
+        n_ok = n_bad = 0
+        t_end = time.monotonic() + 10
+        while time.monotonic() < t_end:
+            got = rx.recv(0.1)
+            if got is not None:
+                n_ok += len(signed.decode(got[0]))
+                n_bad += len(plain.decode(got[0]))
+            elif proc.poll() is not None:
+                break
+        _, err = proc.communicate(timeout=10)
+    assert proc.returncode == 0, err.decode()
+    assert n_ok >= 8 and n_bad == 0 and plain.stats["bad_signature"] == n_ok
+    bad = tmp_path / "short.key"
+    bad.write_bytes(b"123")
+    from sim_sitl.__main__ import main
+    assert main(["hardware", "--key", str(bad), "--duration", "0.1"]) == 2
