@@ -232,19 +232,27 @@ def main(argv: list[str] | None = None) -> int:
         commands = _commands(args, codec)
         config = LoopConfig(args.count, args.timeout, args.status_interval,
                             target_system=args.target_system, connect=connect)  # fmt: skip
-        transport = UdpTransport(bind, connect, rcvbuf_bytes=_RCVBUF_BYTES)
     except (OptionError, LinkError) as exc:
         print(f"groundstation: error: {exc}", file=sys.stderr)
+        return 2
+    try:
+        transport = UdpTransport(bind, connect, rcvbuf_bytes=_RCVBUF_BYTES)
+    except LinkError as exc:
+        print(f"groundstation: error: --listen: {exc}", file=sys.stderr)
         return 2
     report_log: ReportLog | None = None
     try:
         report_log = ReportLog(args.log) if args.log else None
         printer = _Printer(args.json, report_log)
-        loop = GroundLoop(transport, codec, Station(args.system_id), config, commands, printer)
+        station = Station(args.system_id)
+        loop = GroundLoop(transport, codec, station, config, commands, printer, time.monotonic)
         try:
             result = loop.run()
         except KeyboardInterrupt:
             return 130
+        finally:
+            if args.status_interval > 0:  # the final link status, also after Ctrl-C
+                printer(StatusDue(tuple(station.status(time.monotonic()))))
     except GroundStationError as exc:
         print(f"groundstation: error: {exc}", file=sys.stderr)
         return 2
