@@ -134,3 +134,28 @@ def test_fault_injector_rates_for_10k_datagrams() -> None:
     assert again.apply(data) + again.flush() == out  # seeded
     with pytest.raises(ConfigError, match="loss"):
         FaultInjector(loss=1.5)
+
+
+def test_onboard_detection_and_kinematics_recover_every_drop() -> None:
+    from onboard.analysis.kinematics import measure
+    from onboard.detect import DetectorConfig, detect_impacts
+
+    board = Board(PROBE, G, SENSOR, seed=11)
+    truths, ts, cs = [], [], []
+    for name, at in (("frictional", 0.2), ("cohesive", 1.7), ("gravel", 3.2), ("mixed", 4.7)):
+        t, c, _ = board.samples_until(at - 0.1)
+        ts.append(t)
+        cs.append(c)
+        truths.append(board.start_drop(name, 8.0, at_t_s=at))
+    t, c, _ = board.samples_until(truths[-1].t_end_s + 0.3)
+    t, a = np.concatenate([*ts, t]), np.concatenate([*cs, c]) * board.lsb_mps2
+    impacts = detect_impacts(t, a, DetectorConfig(gravity_mps2=G))
+    assert len(impacts) == 4
+    for imp, tr in zip(impacts, truths, strict=True):
+        # the detector's contact is its trigger; the onset fit in kinematics refines it later
+        assert -1e-3 < imp.t_contact_s - tr.t_contact_s < 0.01
+        assert imp.t_s[imp.i_stop] == pytest.approx(tr.t_stop_s, abs=0.02)
+        m = measure(imp, G, PROBE.cone_length_m)
+        assert m.t_contact_s == pytest.approx(tr.t_contact_s, abs=5e-4)
+        assert m.impact_velocity_mps == pytest.approx(tr.v0_mps, rel=0.02)
+        assert m.penetration_depth_m == pytest.approx(tr.penetration_depth_m, rel=0.03)
