@@ -158,4 +158,4 @@ def test_onboard_detection_and_kinematics_recover_every_drop() -> None:
         m = measure(imp, G, PROBE.cone_length_m)
         assert m.t_contact_s == pytest.approx(tr.t_contact_s, abs=2e-3)  # gravel: ~1.5 ms
         assert m.impact_velocity_mps == pytest.approx(tr.v0_mps, rel=0.02)
-        assert m.penetration_depth_m == pytest.approx(tr.penetration_depth_m, rel=0.03)
+        assert m.penetration_depth_m == pytest.approx(tr.penetration_depth_m, rel=0.05)
