@@ -63,7 +63,9 @@ def _param(text: str) -> tuple[str, float]:
     name, sep, value = text.partition("=")
     name = name.strip()
     if not sep or not name or len(name) > 16 or not name.isascii():
-        raise OptionError("--set", f"expected NAME=VALUE with an ASCII NAME of 1-16 chars, got {text!r}")
+        raise OptionError(
+            "--set", f"expected NAME=VALUE with an ASCII NAME of 1-16 chars, got {text!r}"
+        )
     try:
         number = float(value)
     except ValueError:
@@ -91,10 +93,11 @@ def _key(path: Path) -> bytes:
 
 
 def _check(args: argparse.Namespace) -> None:
-    for field, value, low in (("--count", args.count, 1), ("--target-system", args.target_system, 1),
-                              ("--system-id", args.system_id, 1)):  # fmt: skip
-        if value is not None and value < low:
-            raise OptionError(field, f"must be >= {low}, got {value}")
+    lows = (("--count", args.count), ("--target-system", args.target_system),
+            ("--system-id", args.system_id))  # fmt: skip
+    for field, value in lows:
+        if value is not None and value < 1:
+            raise OptionError(field, f"must be >= 1, got {value}")
     for field, value in (("--target-system", args.target_system), ("--system-id", args.system_id),
                          ("--component-id", args.component_id)):  # fmt: skip
         if value is not None and value > 255:
@@ -116,7 +119,9 @@ def _commands(args: argparse.Namespace, codec: MavCodec) -> list[CommandFactory]
     out: list[CommandFactory] = []
     for name, value in (_param(t) for t in args.set):
 
-        def set_one(target: int, station: Station, name: str = name, value: float = value) -> ParamSet:
+        def set_one(
+            target: int, station: Station, name: str = name, value: float = value
+        ) -> ParamSet:
             return ParamSet(codec, target, name, value, station.params_of(target).get(name))
 
         out.append(set_one)
@@ -128,7 +133,7 @@ def _commands(args: argparse.Namespace, codec: MavCodec) -> list[CommandFactory]
 
 
 class _Printer:
-    """Turns loop events into lines: reports on stdout, the rest on ``info`` (stderr with --json)."""
+    """Loop events as lines: reports on stdout, the rest on ``info`` (stderr with --json)."""
 
     def __init__(self, as_json: bool, report_log: ReportLog | None) -> None:
         self.as_json, self.log = as_json, report_log
@@ -168,7 +173,9 @@ class _Printer:
             if rows:
                 self.say(display.format_params(rows))
             if not r.complete:
-                self.say(f"parameters of sys {r.system_id}: got {len(r.params)} of {r.count or '?'}")
+                self.say(
+                    f"parameters of sys {r.system_id}: got {len(r.params)} of {r.count or '?'}"
+                )
         elif isinstance(r, DropResult):
             self.say(display.format_drop(r.preset, r.preset_index, r.system_id, r.result))
 
@@ -199,7 +206,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log", type=Path, metavar="FILE", help="append reports as JSON lines")
     p.add_argument("--count", type=int, metavar="N", help="exit 0 after N reports")
     p.add_argument("--timeout", type=float, metavar="S", help="give up after S seconds")
-    p.add_argument("--json", action="store_true", help="reports as JSON lines on stdout")
+    p.add_argument("--json", action="store_true",
+                   help="reports as JSON lines on stdout (all else on stderr)")  # fmt: skip
     p.add_argument("--status-interval", type=float, default=5.0, metavar="S",
                    help="print link status every S s (0: never; default 5)")  # fmt: skip
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",

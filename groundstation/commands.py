@@ -208,16 +208,21 @@ class DropResult:
 
 
 class Drop:
-    """MAV_CMD_SOILPROBE_DROP_PRESET to the probe board (through the service) until it ACKs."""
+    """MAV_CMD_SOILPROBE_DROP_PRESET to the probe board (through the service) until it ACKs.
+
+    An IN_PROGRESS ack stops the retries; the final ack must then come within ``in_progress_s``.
+    """
 
     def __init__(self, codec: MavCodec, target_system: int, preset: str,
                  v0_mps: float | None = None, gravity_mps2: float | None = None,
-                 retry_s: float = 1.0, attempts: int = 4) -> None:  # fmt: skip
+                 retry_s: float = 1.0, attempts: int = 4,
+                 in_progress_s: float = 10.0) -> None:  # fmt: skip
         self._codec, self.target = codec, target_system
         self.preset, self.index = preset, preset_index(preset)
         self.v0_mps, self.gravity_mps2 = v0_mps, gravity_mps2
         self._retry = _Retry(retry_s, attempts)
-        self._in_progress = False
+        self._in_progress_s = in_progress_s
+        self._in_progress_since: float | None = None
         self.result: DropResult | None = None
 
     @property
@@ -227,10 +232,16 @@ class Drop:
     def tick(self, now_s: float) -> list[Any]:
         if self.done:
             return []
-        if self._retry.expired(now_s) and not self._in_progress:
+        since = self._in_progress_since
+        if since is not None:
+            if now_s - since >= self._in_progress_s:
+                self.result = DropResult(self.target, self.preset, self.index,
+                                         dialect.MAV_RESULT_IN_PROGRESS)  # fmt: skip
+            return []
+        if self._retry.expired(now_s):
             self.result = DropResult(self.target, self.preset, self.index, None)
             return []
-        if self._in_progress or not self._retry.due(now_s):
+        if not self._retry.due(now_s):
             return []
         cmd = control.DropPreset(self.index, self.v0_mps, self.gravity_mps2,
                                  confirmation=self._retry.sent - 1)  # fmt: skip
@@ -244,6 +255,7 @@ class Drop:
         if event.target_system not in (0, self._codec.system_id):
             return
         if event.result == dialect.MAV_RESULT_IN_PROGRESS:
-            self._in_progress = True
+            if self._in_progress_since is None:
+                self._in_progress_since = now_s
             return
         self.result = DropResult(self.target, self.preset, self.index, event.result)

@@ -206,8 +206,10 @@ class Station:
         elif kind == "STATUSTEXT":
             events += self._statustext(sysid, compid, msg)
         elif kind == "PARAM_VALUE":
-            pv = ParamValue(sysid, compid, _text(msg.param_id), float(msg.param_value),
-                            int(msg.param_type), int(msg.param_index), int(msg.param_count))  # fmt: skip
+            pv = ParamValue(
+                sysid, compid, _text(msg.param_id), float(msg.param_value), int(msg.param_type),
+                int(msg.param_index), int(msg.param_count),
+            )  # fmt: skip
             p.params[pv.name] = pv
             events.append(pv)
         elif kind == "COMMAND_ACK":

@@ -95,7 +95,9 @@ def gcs(*args: str, timeout_s: float = 30) -> subprocess.CompletedProcess[str]:
 def status_lines(text: str) -> dict[int, list[tuple[float, int, int]]]:
     """(loss %, lost, of) per system id, from the link status lines."""
     out: dict[int, list[tuple[float, int, int]]] = {}
-    for m in re.finditer(r"^sys (\d+) \S+  \w+ .* loss ([\d.]+) % \((\d+) lost of (\d+)\)", text, re.M):
+    for m in re.finditer(
+        r"^sys (\d+) \S+  \w+ .* loss ([\d.]+) % \((\d+) lost of (\d+)\)", text, re.M
+    ):
         out.setdefault(int(m[1]), []).append((float(m[2]), int(m[3]), int(m[4])))
     return out
 
@@ -119,12 +121,19 @@ def test_json_reports_log_and_exit_0(tmp_path: Path) -> None:
 
 def test_two_payloads_at_once_with_packet_loss(tmp_path: Path) -> None:
     port = free_port()
-    with services(port, {"system_id": 1, "reports": 2}, {"system_id": 2, "reports": 2, "skip_seq": 1}):
+    with services(
+        port, {"system_id": 1, "reports": 2}, {"system_id": 2, "reports": 2, "skip_seq": 1}
+    ):
         p = gcs("--listen", f"127.0.0.1:{port}", "--count", "4", "--json", "--timeout", "10",
                 "--status-interval", "0.3")  # fmt: skip
     assert p.returncode == 0, p.stderr
     records = [json.loads(line) for line in p.stdout.splitlines()]
-    assert sorted((r["system_id"], r["impact_id"]) for r in records) == [(1, 1), (1, 2), (2, 1), (2, 2)]
+    assert sorted((r["system_id"], r["impact_id"]) for r in records) == [
+        (1, 1),
+        (1, 2),
+        (2, 1),
+        (2, 2),
+    ]
     final = {sysid: lines[-1] for sysid, lines in status_lines(p.stderr).items()}
     assert set(final) == {1, 2}
     assert final[1][1] == 0  # no seq gaps from sys 1
@@ -151,8 +160,9 @@ def test_timeout_without_count_exits_0() -> None:
 def test_set_params_refused_exits_4_and_lists_parameters() -> None:
     port = free_port()
     with services(port, {"system_id": 1, "refuse": ("FIT_ITER",)}):
-        p = gcs("--listen", f"127.0.0.1:{port}", "--set", "DET_THRESH_G=2.5", "--set", "FIT_ITER=80",
-                "--params", "--timeout", "10", "--status-interval", "0")  # fmt: skip
+        p = gcs("--listen", f"127.0.0.1:{port}", "--set", "DET_THRESH_G=2.5",
+                "--set", "FIT_ITER=80", "--params", "--timeout", "10",
+                "--status-interval", "0")  # fmt: skip
     assert p.returncode == 4, p.stderr
     lines = p.stdout.splitlines()
     assert "DET_THRESH_G = 2.5 (ok)" in lines and "FIT_ITER refused, still 50" in lines
@@ -167,10 +177,13 @@ def test_drop_over_connect_with_signing_and_table_output(tmp_path: Path) -> None
     spec = {"system_id": 1, "reports": 1, "after_drop": True, "ignore_drops": 1, "key": KEY}
     with services(None, spec) as (thread,):
         addr = thread.svc.transport.local_addr  # type: ignore[attr-defined]
-        p = gcs("--connect", f"{addr[0]}:{addr[1]}", "--drop", "cohesive", "--v0", "8", "--count", "1",
-                "--timeout", "10", "--key", str(key_file), "--status-interval", "0")  # fmt: skip
+        p = gcs("--connect", f"{addr[0]}:{addr[1]}", "--drop", "cohesive", "--v0", "8",
+                "--count", "1", "--timeout", "10", "--key", str(key_file),
+                "--status-interval", "0")  # fmt: skip
         drops = list(thread.svc.drops)
-        signed_ok = thread.svc.codec.stats["unsigned"] == 0 and thread.svc.codec.stats["frames_in"] > 0
+        signed_ok = (
+            thread.svc.codec.stats["unsigned"] == 0 and thread.svc.codec.stats["frames_in"] > 0
+        )
     assert p.returncode == 0, p.stderr
     assert "drop cohesive (preset 1) on sys 1: ACCEPTED" in p.stdout
     assert [(d.preset_index, d.v0_mps, d.confirmation) for d in drops] == [(1, 8.0, 0), (1, 8.0, 1)]
@@ -198,5 +211,8 @@ def test_bad_options_exit_2_with_one_line() -> None:
                         (["--listen", "203.0.113.1:1"], "--listen")):  # fmt: skip
         p = gcs(*args)
         assert p.returncode == 2, (args, p.stderr)
-        assert p.stderr.startswith(f"groundstation: error: {field}:") and len(p.stderr.splitlines()) == 1
+        assert (
+            p.stderr.startswith(f"groundstation: error: {field}:")
+            and len(p.stderr.splitlines()) == 1
+        )
         assert "Traceback" not in p.stderr

@@ -1,4 +1,4 @@
-"""Ground station text (pure): the report table, status lines, parameter and drop lines, the log record."""
+"""Ground station text (pure): report table, status, parameter and drop lines, log records."""
 
 from __future__ import annotations
 
@@ -20,16 +20,19 @@ ROW_LABELS = ("rho0", "rho_f", "beta", "fractional density", "sigma_c", "phi", "
 def test_report_table_headline_rows_and_units() -> None:
     lines = display.format_report(report(), 1).splitlines()
     assert lines[0] == (
-        "impact 3 (sys 1)  cohesive (0.97)  v 8.02 m/s  depth 0.213 m  peak 41.2 g  duration 34.0 ms"
+        "impact 3 (sys 1)  cohesive (0.97)  v 8.02 m/s  depth 0.213 m  peak 41.2 g  "
+        "duration 34.0 ms"
     )
-    rows = {line.split()[0] if not line.startswith("  fractional") else "fractional density": line
-            for line in lines[1:]}  # fmt: skip
-    assert [r for r in ROW_LABELS if r.split()[0] not in rows and r not in rows] == []
+    rows = {}
+    for line in lines[1:]:
+        label = next(x for x in (*ROW_LABELS, "flags", "model") if line[2:].startswith(x))
+        rows[label] = line
+    assert [x for x in ROW_LABELS if x not in rows] == []
     assert "40.00 kPa" in rows["sigma_c"] and "90 % [35.00, 45.00]" in rows["sigma_c"]
     assert "1750 kg/m3" in rows["rho0"] and "[1700, 1800]" in rows["rho0"]
     assert "90 %" not in rows["rho_f"]  # no interval sent for it here
     assert rows["phi"].split()[1:] == ["-", "deg"]  # unknown
-    assert "46.0 MPa" in rows["Mr"] and "0.52 g" in rows["fit"]
+    assert "46.0 MPa" in rows["Mr"] and "0.52 g" in rows["fit RMS"]
     assert rows["flags"].split() == ["flags", "fit_poor"]
     assert lines[-1].split() == ["model", "paper-1"]
 

@@ -16,7 +16,7 @@ from test_groundstation_station import report
 from groundstation import commands as gc
 from groundstation.__main__ import exit_code
 from groundstation.loop import CommandDone, GroundLoop, LoopConfig, StatusDue, TargetChosen
-from groundstation.station import Station
+from groundstation.station import AckReceived, Station
 from onboard.link import control
 from onboard.link import messages as lm
 from onboard.link.codec import MavCodec
@@ -61,7 +61,9 @@ class FakeService:
         self.send(control.heartbeat_msg(self.codec))
 
     def report(self, impact_id: int) -> None:
-        for m in lm.report_to_msgs(self.codec, report(impact_id=impact_id, t_contact_s=float(impact_id))):
+        for m in lm.report_to_msgs(
+            self.codec, report(impact_id=impact_id, t_contact_s=float(impact_id))
+        ):
             self.send(m)
 
     def figures(self, rate: int = 10000, lost: int = 0, dropped: int = 0) -> None:
@@ -71,7 +73,9 @@ class FakeService:
     def _value(self, name: str) -> None:
         value, ptype = self.params[name]
         index = list(self.params).index(name)
-        self.send(self.codec.mav.param_value_encode(name.encode(), value, ptype, len(self.params), index))
+        self.send(
+            self.codec.mav.param_value_encode(name.encode(), value, ptype, len(self.params), index)
+        )
 
     def serve(self, timeout_s: float = 0.0) -> bool:
         """Handle one datagram from the ground station; False if none came."""
@@ -102,7 +106,9 @@ class FakeService:
             if name not in self.params:
                 return
             if name in self.refuse:
-                for m in lm.statustext_msgs(self.codec, f"{name}: refused", dialect.MAV_SEVERITY_WARNING):
+                for m in lm.statustext_msgs(
+                    self.codec, f"{name}: refused", dialect.MAV_SEVERITY_WARNING
+                ):
                     self.send(m)
             else:
                 self.params[name] = (float(msg.param_value), self.params[name][1])
@@ -113,7 +119,10 @@ class FakeService:
                 return
             self.drops.append(cmd)
             if len(self.drops) > self.ignore_drops:
-                self.send(control.command_ack_msg(self.board, msg, dialect.MAV_RESULT_ACCEPTED), self.board)
+                self.send(
+                    control.command_ack_msg(self.board, msg, dialect.MAV_RESULT_ACCEPTED),
+                    self.board,
+                )
 
 
 class FakeClock:
@@ -153,7 +162,9 @@ def _run(loop: GroundLoop, svc: FakeService, clock: FakeClock, step_s: float = 0
 def test_commands_in_order_with_refusal_lost_param_and_drop_retry() -> None:
     def factories(codec: MavCodec) -> list[gc.CommandFactory]:
         return [
-            lambda t, s: gc.ParamSet(codec, t, "DET_THRESH_G", 2.5, s.params_of(t).get("DET_THRESH_G")),
+            lambda t, s: gc.ParamSet(
+                codec, t, "DET_THRESH_G", 2.5, s.params_of(t).get("DET_THRESH_G")
+            ),
             lambda t, s: gc.ParamSet(codec, t, "FIT_ITER", 80, s.params_of(t).get("FIT_ITER")),
             lambda t, s: gc.ParamSet(codec, t, "NO_SUCH", 1.0),
             lambda t, s: gc.ParamList(codec, t),
@@ -247,3 +258,24 @@ def test_preset_names_follow_the_board_order() -> None:
     assert gc.DROP_PRESETS == PRESET_ORDER
     assert gc.preset_index("gravel") == PRESET_ORDER.index("gravel_medium")
     assert gc.preset_index("4") == 4
+
+
+def test_drop_in_progress_stops_retries_then_waits_for_the_final_ack() -> None:
+    codec = MavCodec(255, 190)
+
+    def ack(result: int) -> AckReceived:
+        return AckReceived(1, 158, control.CMD_DROP_PRESET, result, 255, 190)
+
+    drop = gc.Drop(codec, 1, "mixed", in_progress_s=5.0)
+    assert len(drop.tick(0.0)) == 1
+    drop.on_event(ack(dialect.MAV_RESULT_IN_PROGRESS), 0.5)
+    assert [drop.tick(t) for t in (1.0, 2.0, 3.0, 4.0)] == [[], [], [], []] and not drop.done
+    drop.on_event(AckReceived(2, 158, control.CMD_DROP_PRESET, 0, 255, 190), 4.5)  # other system
+    drop.on_event(ack(dialect.MAV_RESULT_ACCEPTED), 4.6)
+    assert drop.result is not None and drop.result.accepted
+    stuck = gc.Drop(codec, 1, "mixed", in_progress_s=5.0)
+    stuck.tick(0.0)
+    stuck.on_event(ack(dialect.MAV_RESULT_IN_PROGRESS), 0.1)
+    stuck.tick(5.2)
+    assert stuck.result is not None and stuck.result.result == dialect.MAV_RESULT_IN_PROGRESS
+    assert not stuck.result.accepted

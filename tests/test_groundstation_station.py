@@ -124,7 +124,9 @@ def test_statustext_chunks_reassembled_per_source() -> None:
         if x is not None:
             out += feed(s, a, x)
         out += feed(s, b, y)
-    texts = {(e.system_id, e.text, e.severity, e.complete) for e in out if isinstance(e, st.TextReceived)}
+    texts = {
+        (e.system_id, e.text, e.severity, e.complete) for e in out if isinstance(e, st.TextReceived)
+    }
     assert texts == {(1, long_a, dialect.MAV_SEVERITY_WARNING, True), (2, long_b, 6, True)}
 
 
@@ -147,4 +149,6 @@ def test_param_value_and_command_ack_events() -> None:
     assert s.params_of(1)["DET_THRESH_G"].value == 3.5 and s.params_of(3) == {}
     cmd = GCS.decode(GCS.encode(control.drop_preset_msg(GCS, 1, 158, control.DropPreset(1))))[0]
     (ack,) = feed(s, board, control.command_ack_msg(board, cmd, dialect.MAV_RESULT_ACCEPTED))
-    assert ack == st.AckReceived(1, 158, control.CMD_DROP_PRESET, dialect.MAV_RESULT_ACCEPTED, 255, 190)
+    assert ack == st.AckReceived(
+        1, 158, control.CMD_DROP_PRESET, dialect.MAV_RESULT_ACCEPTED, 255, 190
+    )
