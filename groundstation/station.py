@@ -84,11 +84,11 @@ Event = PayloadHeard | ReportReceived | TextReceived | ParamValue | AckReceived
 class PayloadStatus:
     """Link status of one payload at time ``now``.
 
-    ``heartbeat_age_s`` is None before the first HEARTBEAT; ``frames_per_s`` is over the last
-    ``rate_window_s``; ``lost_frames`` and ``loss_fraction`` (lost / (received + lost)) are from
-    header seq gaps on the ground link; ``samples_per_s``, ``probe_samples_lost`` and
-    ``frames_dropped`` are the service's own figures (SMP_RATE, SMP_LOST, FRM_DROP), None if not
-    heard yet.
+    ``heartbeat_age_s`` is None before the first HEARTBEAT. ``frames_per_s`` is over the last
+    ``rate_window_s``, or over the time since first heard if shorter (at least 1 s).
+    ``lost_frames`` and ``loss_fraction`` (lost / (received + lost)) are from header seq gaps on
+    the ground link. ``samples_per_s``, ``probe_samples_lost`` and ``frames_dropped`` are the
+    service's own figures (SMP_RATE, SMP_LOST, FRM_DROP), None if not heard yet.
     """
 
     system_id: int
@@ -112,6 +112,7 @@ class _Payload:
     def __init__(self, system_id: int, addr: Addr | None) -> None:
         self.system_id = system_id
         self.addr = addr
+        self.first_s: float | None = None
         self.last_heartbeat_s: float | None = None
         self.state: int | None = None
         self.frames = 0
@@ -163,6 +164,10 @@ class Station:
         age = None if p.last_heartbeat_s is None else max(0.0, now_s - p.last_heartbeat_s)
         start = now_s - self.rate_window_s
         in_window = sum(1 for t in p.recent if t > start)
+        # A payload heard for less than the window: its rate over the time it has been heard
+        # (at least 1 s, so one frame is not a spike).
+        heard_s = self.rate_window_s if p.first_s is None else now_s - p.first_s
+        window_s = min(self.rate_window_s, max(1.0, heard_s))
         total = p.frames + p.lost
         state = None
         if p.state is not None:
@@ -171,7 +176,7 @@ class Station:
         return PayloadStatus(
             system_id=p.system_id, addr=p.addr, heartbeat_age_s=age,
             link_ok=age is not None and age <= self.heartbeat_timeout_s, state=state,
-            frames=p.frames, frames_per_s=in_window / self.rate_window_s, lost_frames=p.lost,
+            frames=p.frames, frames_per_s=in_window / window_s, lost_frames=p.lost,
             loss_fraction=p.lost / total if total else 0.0,
             samples_per_s=p.figures.get("SMP_RATE"), probe_samples_lost=p.figures.get("SMP_LOST"),
             frames_dropped=p.figures.get("FRM_DROP"), reports=p.reports,
@@ -228,6 +233,8 @@ class Station:
                 p.lost += gap
         self._last_seq[key] = seq
         p.frames += 1
+        if p.first_s is None:
+            p.first_s = t_s
         p.recent.append(t_s)
         while p.recent and p.recent[0] <= t_s - self.rate_window_s:
             p.recent.popleft()

@@ -216,3 +216,23 @@ def test_bad_options_exit_2_with_one_line() -> None:
             and len(p.stderr.splitlines()) == 1
         )
         assert "Traceback" not in p.stderr
+
+
+def test_drop_acked_by_the_simulated_probe_board() -> None:
+    """The real sim_sitl board (compid 158) answers the drop directly, no service between."""
+    port = free_port()
+    board = subprocess.Popen(
+        [sys.executable, "-m", "sim_sitl", "hardware", "--target", f"127.0.0.1:{port}",
+         "--rate-hz", "2000", "--duration", "20"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        p = gcs("--listen", f"127.0.0.1:{port}", "--drop", "frictional", "--v0", "6",
+                "--timeout", "10", "--status-interval", "0")  # fmt: skip
+    finally:
+        board.terminate()
+        _, board_err = board.communicate(timeout=10)
+    assert p.returncode == 0, p.stderr
+    assert "sys 1 heard (component 158)" in p.stdout
+    assert "drop frictional (preset 0) on sys 1: ACCEPTED" in p.stdout
+    assert "into frictional at 6.0 m/s" in board_err

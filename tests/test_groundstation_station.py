@@ -152,3 +152,15 @@ def test_param_value_and_command_ack_events() -> None:
     assert ack == st.AckReceived(
         1, 158, control.CMD_DROP_PRESET, dialect.MAV_RESULT_ACCEPTED, 255, 190
     )
+
+
+def test_frame_rate_of_a_payload_heard_for_less_than_the_window() -> None:
+    s = st.Station(rate_window_s=5.0)
+    svc = MavCodec(1, 191)
+    for i in range(40):  # 20 frames/s for 2 s
+        feed(s, svc, control.heartbeat_msg(svc), 10.0 + 0.05 * i)
+    assert s.status(12.0)[0].frames_per_s == pytest.approx(20.0, abs=1.0)
+    young = st.Station(rate_window_s=5.0)
+    for i in range(3):
+        feed(young, svc, control.heartbeat_msg(svc), 10.0 + 0.05 * i)
+    assert young.status(10.1)[0].frames_per_s == pytest.approx(3.0)  # 1 s floor, not 60/s
