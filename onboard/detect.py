@@ -27,7 +27,8 @@ class DetectorConfig:
     """Trigger and windows. Times in s, thresholds in g (9.80665 m/s^2), gravity in m/s^2."""
 
     gravity_mps2: float = 9.81
-    trigger_g: float = 3.0
+    trigger_g: float = 3.0  # above a hanging / resting / steady-descent level (about +g)
+    free_fall_trigger_g: float = 0.5  # above a free-fall level (about 0): only contact makes force
     pre_s: float = 0.08
     rest_window_s: float = 0.03
     rest_tol_g: float = 0.25
@@ -35,7 +36,8 @@ class DetectorConfig:
 
     def __post_init__(self) -> None:
         checks = {
-            "gravity_mps2": (0.0, 100.0), "trigger_g": (0.2, 1000.0), "pre_s": (0.005, 5.0),
+            "gravity_mps2": (0.0, 100.0), "trigger_g": (0.2, 1000.0),
+            "free_fall_trigger_g": (0.05, 1000.0), "pre_s": (0.005, 5.0),
             "rest_window_s": (0.005, 2.0), "rest_tol_g": (0.01, 5.0), "max_impact_s": (0.05, 60.0),
         }
         for name, (lo, hi) in checks.items():
@@ -100,7 +102,7 @@ class ImpactDetector:
             if not math.isfinite(self._level):
                 n0 = max(16, int(0.02 * self._rate_hz)) if math.isfinite(self._rate_hz) else 64
                 self._level = float(np.median(a[start:start + n0]))
-            above = np.flatnonzero(a[start:] > self._level + cfg.trigger_g * G0_MPS2)
+            above = np.flatnonzero(a[start:] > self._level + self._trigger_mps2())
             if above.size == 0:
                 self._append(t[start:], a[start:])
                 self._update_level()
@@ -115,7 +117,9 @@ class ImpactDetector:
             start = i
         # collecting: look for a run of rest samples lasting rest_window_s
         seg_t, seg_a = t[start:], a[start:]
-        quiet = np.abs(seg_a - g) <= cfg.rest_tol_g * G0_MPS2
+        # at low gravity the last braking is weak too: never accept more than half of g as rest
+        quiet = np.abs(seg_a - g) <= min(cfg.rest_tol_g * G0_MPS2, 0.5 * g) if g > 0 else \
+            np.abs(seg_a) <= cfg.rest_tol_g * G0_MPS2
         end = seg_t.size
         idx = 0
         while idx < seg_t.size:
@@ -143,6 +147,12 @@ class ImpactDetector:
         if float(seg_t[-1]) - self._armed_at > cfg.max_impact_s:
             out.append(self._close(no_rest=True))
         return t.size
+
+    def _trigger_mps2(self) -> float:
+        """The free-fall trigger while the quiet level is near 0, else the ordinary one."""
+        cfg = self.config
+        free_fall = abs(self._level) < 0.3 * max(cfg.gravity_mps2, 0.1 * G0_MPS2)
+        return (cfg.free_fall_trigger_g if free_fall else cfg.trigger_g) * G0_MPS2
 
     def _append(self, t: FloatArray, a: FloatArray) -> None:
         if t.size:

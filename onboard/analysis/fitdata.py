@@ -41,13 +41,17 @@ def _block_mean(x: FloatArray, k: int) -> FloatArray:
     return np.append(head, x[n:].mean()) if x.size > n else head
 
 
-def prepare(kin: Kinematics, probe: Probe, soil_accel_mps2: FloatArray) -> FitData:
+def prepare(kin: Kinematics, probe: Probe, soil_accel_mps2: FloatArray,
+            exclude: NDArray[np.bool_] | None = None) -> FitData:
     """Fit points from contact to just before the stop; ``soil_accel_mps2`` is the soil's share of
-    the measured specific force on the kinematics grid (the same as kin.accel_mps2 in free fall)."""
+    the measured specific force on the kinematics grid (the same as kin.accel_mps2 in free fall).
+    ``exclude`` marks samples to leave out (grain-contact spikes, for a fit of the matrix)."""
     t, z, v, a = kin.t_s, kin.depth_m, kin.v_mps, soil_accel_mps2
     # Leave out the last instants: at the stop the force drops to the static hold.
     keep = v > 0.01 * float(v[0])
     keep[0] = False  # t = 0 is interpolated, not a sample
+    if exclude is not None:
+        keep &= ~exclude
     t, z, v, a = t[keep], z[keep], v[keep], a[keep]
     z_fine = 1.5 * probe.cone_length_m / math.cos(probe.theta_rad) ** 2
     n_fine = int(np.searchsorted(z, z_fine))

@@ -41,6 +41,13 @@ PHI_MAX_DEG = 50.0
 SIGMA_C_MAX_PA = 5e6
 BETA_MIN, BETA_MAX = 0.003, 0.6
 Z90_1D = 1.6449  # two-sided 90 % normal quantile
+#: Systematic floor of the 90 % intervals: what the processing chain (anti-alias filter, quantisation,
+#: contact fit, integration) leaves even at high signal-to-noise, measured on a calibration set of
+#: synthetic impacts (seed 777 of tests/accuracy_set.py) apart from the accuracy test's own set.
+FLOOR_BETA_REL = 0.003  # rho0 free
+FLOOR_BETA_REL_RHO0 = 0.0012  # rho0 given
+FLOOR_SIGMA_C_REL, FLOOR_SIGMA_C_PA = 0.0005, 5.0
+FLOOR_PHI_DEG = 0.01
 DCHI2_90 = 2.7055  # 90 % quantile of chi2 with 1 degree of freedom
 #: The fit may move the contact by up to this depth (the onset fit is good to a few um of depth at
 #: speed, ~0.2 mm at 3 m/s); the shift enters to first order, then exactly.
@@ -290,9 +297,10 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     prob.a_tilde = prob.basis(best.beta) @ best.x
     shift_total = f4.shift_m + best.shift_m
     n_par = len(law.columns) + (1 if rho0_kgm3 is None else 0)
+    best = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True))
     s2, s2_eff, model = _sigma_eff2(prob, best, n_par)
     profile = _interval_profile(prob, law, best, s2_eff)
-    intervals = _intervals(profile, s2_eff, rho0_kgm3)
+    intervals = _with_floor(_intervals(profile, s2_eff, rho0_kgm3), best, rho0_kgm3)
     rho_f = float(best.x[0])
     rho0 = rho0_kgm3 if rho0_kgm3 is not None else rho_f * (1 - best.beta)
     phi = math.degrees(math.atan(best.x[2] / rho0)) if rho0 > 0 else math.nan
@@ -309,11 +317,41 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     )
 
 
+def _with_floor(iv: dict[str, tuple[float, float]], best: BetaFit, rho0_given: float | None
+                ) -> dict[str, tuple[float, float]]:
+    """Widen each interval to at least the systematic floor around the estimate."""
+    out = dict(iv)
+
+    def join(name: str, lo: float, hi: float) -> None:
+        a, b = out.get(name, (lo, hi))
+        out[name] = (max(min(a, lo), 0.0), max(b, hi))
+
+    f_b = FLOOR_BETA_REL if rho0_given is None else FLOOR_BETA_REL_RHO0
+    b_lo, b_hi = best.beta * (1 - f_b), best.beta * (1 + f_b)
+    join("beta", b_lo, b_hi)
+    rho_f = float(best.x[0])
+    if rho0_given is not None:
+        join("rho_f_kgm3", rho0_given / (1 - b_lo), rho0_given / (1 - b_hi))
+    else:  # along the valley rho_f and rho0 move with beta
+        join("rho_f_kgm3", rho_f * (1 - FLOOR_BETA_REL), rho_f * (1 + FLOOR_BETA_REL))
+        r0 = rho_f * (1 - best.beta)
+        join("rho0_kgm3", r0 * (1 - FLOOR_BETA_REL), r0 * (1 + FLOOR_BETA_REL))
+    sig = float(best.x[1])
+    d_sig = FLOOR_SIGMA_C_REL * sig + FLOOR_SIGMA_C_PA
+    join("sigma_c_pa", sig - d_sig, sig + d_sig)
+    r0 = rho0_given if rho0_given is not None else rho_f * (1 - best.beta)
+    if r0 > 0:
+        phi = math.degrees(math.atan(float(best.x[2]) / r0))
+        join("phi_deg", phi - FLOOR_PHI_DEG, phi + FLOOR_PHI_DEG)
+    return out
+
+
 def _interval_profile(prob: _Problem, law: StrengthLaw, best: BetaFit, s2_eff: float
                       ) -> list[BetaFit]:
     """Fits (contact shift free) stepping out from the optimum on both sides of beta until the
     profile leaves the 90 % range; the first point outside is kept for interpolation."""
-    centre = best
+    # chi2 must be on the same footing (the same added-mass acceleration) as the steps below
+    centre = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True))
     thr = centre.chi2 + DCHI2_90 * s2_eff
     pts = [centre]
     for direction in (-1.0, 1.0):
@@ -345,27 +383,30 @@ def _intervals(profile: list[BetaFit], s2_eff: float, rho0_given: float | None
             lb = math.log(a_in.beta) + w * (math.log(a_out.beta) - math.log(a_in.beta))
             x = a_in.x + w * (a_out.x - a_in.x)
             inside.append(BetaFit(math.exp(lb), thr, x, a_in.cov_unit, a_in.shift_m))
-    acc: dict[str, list[float]] = {k: [] for k in ("beta", "rho_f_kgm3", "rho0_kgm3", "sigma_c_pa",
-                                                   "phi_deg")}
-    for f in inside:
-        acc["beta"].append(f.beta)
+    # each parameter: its spread of point values over the profile range (what beta's uncertainty
+    # does to it), combined in quadrature with its linear +-1.645 sd at the optimum
+    def values(f: BetaFit) -> dict[str, tuple[float, float]]:
         sd = np.sqrt(np.clip(np.diag(f.cov_unit) * s2_eff, 0, None))
         rho_f, sig, xx = (float(v) for v in f.x)
-        for name, val, s in (("rho_f_kgm3", rho_f, sd[0]), ("sigma_c_pa", sig, sd[1])):
-            acc[name] += [val - Z90_1D * s, val + Z90_1D * s]
         if rho0_given is None:
             r0, r0_sd = rho_f * (1 - f.beta), float(sd[0]) * (1 - f.beta)
         else:
             r0, r0_sd = rho0_given, 0.0
-        acc["rho0_kgm3"] += [r0 - Z90_1D * r0_sd, r0 + Z90_1D * r0_sd]
+        out = {"beta": (f.beta, 0.0), "rho_f_kgm3": (rho_f, float(sd[0])),
+               "sigma_c_pa": (sig, float(sd[1])), "rho0_kgm3": (r0, r0_sd)}
         if r0 > 0:  # phi = atan(X / rho0): first-order propagation of both
             tphi = xx / r0
             dphi = math.sqrt((sd[2] / r0) ** 2 + (tphi * r0_sd / r0) ** 2) / (1 + tphi * tphi)
-            phi = math.atan(tphi)
-            acc["phi_deg"] += [math.degrees(phi - Z90_1D * dphi), math.degrees(phi + Z90_1D * dphi)]
-    out: dict[str, tuple[float, float]] = {}
-    for name, vals in acc.items():
-        if vals:
-            lo, hi = max(min(vals), 0.0), max(vals)
-            out[name] = (lo, min(hi, 90.0) if name == "phi_deg" else hi)
-    return out
+            out["phi_deg"] = (math.degrees(math.atan(tphi)), math.degrees(dphi))
+        return out
+
+    at_best = values(centre)
+    spread = [values(f) for f in inside]
+    result: dict[str, tuple[float, float]] = {}
+    for name, (c, sd_c) in at_best.items():
+        pts = [v[name][0] for v in spread if name in v] + [c]
+        h = Z90_1D * sd_c
+        lo = c - math.hypot(c - min(pts), h)
+        hi = c + math.hypot(max(pts) - c, h)
+        result[name] = (max(lo, 0.0), min(hi, 90.0) if name == "phi_deg" else hi)
+    return result

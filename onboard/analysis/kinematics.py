@@ -55,6 +55,19 @@ def _robust_std(x: FloatArray) -> float:
     return float(1.4826 * np.median(np.abs(x - np.median(x)))) if x.size else math.nan
 
 
+def _first_stop(t: FloatArray, raw: FloatArray, pre_raw: FloatArray, i_trig: int, i_stop: int,
+                g: float) -> int:
+    """The stop from a first velocity (bias from the pre-contact level, unit scale): where v, integrated
+    back from the end, first reaches 0 after the trigger. The detector's rest start can come early
+    when the last braking is weak (low gravity), which would put braking samples into the rest."""
+    level = float(np.median(pre_raw)) if pre_raw.size else 0.0
+    bias = level if abs(level) < 0.5 * g else level - g
+    cum = cumulative_trapezoid(raw - bias - g, t, initial=0.0)
+    v = cum[-1] - cum
+    after = np.flatnonzero(v[i_trig:] <= 0.0)
+    return max(i_trig + int(after[0]), i_stop) if after.size else i_stop
+
+
 def _onset_guess(raw: FloatArray, i_trig: int, dt: float) -> int:
     """Index where the smoothed trace, walked back from the trigger, meets the quiet level."""
     w = max(int(0.0005 / dt), 1)
@@ -69,8 +82,9 @@ def _onset_guess(raw: FloatArray, i_trig: int, dt: float) -> int:
 
 
 def _onset_fit(t: FloatArray, a: FloatArray, level: float, t_lo: float, t_hi: float,
-               t_end: float) -> float:
-    """Contact time from a fit of the force onset on samples t in [t_lo, t_end]; t_c within [t_lo, t_hi]."""
+               t_end: float) -> tuple[float, float]:
+    """Contact time from a fit of the force onset on samples t in [t_lo, t_end]; t_c within
+    [t_lo, t_hi]. Returns (t_c, RMS of the fit residual)."""
     m = (t >= t_lo) & (t <= t_end)
     tt, yy = t[m], a[m] - level
 
@@ -87,7 +101,7 @@ def _onset_fit(t: FloatArray, a: FloatArray, level: float, t_lo: float, t_hi: fl
     j = int(np.argmin(costs))
     lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)]
     res = minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-8})
-    return float(res.x)
+    return float(res.x), math.sqrt(float(res.fun) / max(tt.size, 1))
 
 
 def measure(impact: Impact, gravity_mps2: float, cone_length_m: float) -> MeasuredImpact:
@@ -102,17 +116,19 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float) -> Measur
     # trigger on a smoothed trace to where it meets the quiet level; contact lies a little before it.
     i_onset = _onset_guess(raw, i_trig, dt)
     lead = max(int(0.25 * (i_trig - i_onset)), int(0.001 / dt))
-    pre_raw = raw[: max(i_onset - lead, 0)]
+    # only the last 50 ms before contact: earlier the probe may still have hung (+g) before release
+    pre_end = max(i_onset - lead, 0)
+    pre_raw = raw[max(pre_end - int(0.05 / dt), 0): pre_end]
+    i_stop = _first_stop(t, raw, pre_raw, i_trig, i_stop, g)
     rest_raw = raw[i_stop + int(0.003 / dt):] if Flag.NO_REST not in flags else raw[:0]
     pre_med = float(np.median(pre_raw)) if pre_raw.size else math.nan
     rest_mean = float(np.mean(rest_raw)) if rest_raw.size >= 10 else math.nan
     if math.isfinite(pre_med) and abs(pre_med) < 0.5 * g:
         descent = Descent.FREE_FALL
-        bias = float(np.mean(pre_raw))
-        scale = (rest_mean - bias) / g if math.isfinite(rest_mean) and g > 0 else 1.0
-        if not 0.8 < scale < 1.2:
-            scale = 1.0
-        pre_level = 0.0
+        # the scale is taken as calibrated: free fall (0) and rest (+g) both measure the bias
+        # (at low gravity the 1 g lever would make a scale estimate too noisy to use)
+        quiet = np.concatenate([pre_raw, rest_raw - g]) if math.isfinite(rest_mean) else pre_raw
+        bias, scale, pre_level = float(np.mean(quiet)), 1.0, 0.0
     elif math.isfinite(pre_med) and abs(pre_med - g) < 0.5 * g:
         descent = Descent.STEADY
         quiet = np.concatenate([pre_raw, rest_raw])
@@ -135,7 +151,12 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float) -> Measur
     t_lo = float(t[max(i_onset - 2 * lead, 0)])
     # the polynomial onset holds over the first part of cone entry only (stage 1 ends at Lc)
     t_end = max(t_on + 0.4 * burial_s, t_trig + 5 * dt)
-    t_c = _onset_fit(t, a, pre_level, t_lo, t_trig, t_end)
+    t_c, onset_rms = _onset_fit(t, a, pre_level, t_lo, t_trig, t_end)
+    pre_noise = _robust_std((pre_raw - bias) / scale)
+    if onset_rms > 6.0 * max(pre_noise, 1e-6):
+        # the smooth onset does not hold (a grain contact right at entry): the first rise of the
+        # smoothed trace is the better contact; the inversion refines it
+        t_c = t_on
     v0 = float(np.interp(t_c, t, v))
 
     # stop: first zero crossing of v after the peak speed loss

@@ -1,0 +1,61 @@
+"""Soil class from the trace signature and the fitted strength law (pure).
+
+At high impact speed inertia dominates and sand and clay both peak at cone burial, so the raw peak
+position says little. The classifier looks at what the velocity-dependent part leaves:
+
+* strength law: the frictional law (strength grows with depth, sigma_c = 0) and the cohesive law (a
+  constant strength, phi = 0) are both fitted; the difference of their chi2, in units of the residual
+  variance, is the evidence for one over the other (a likelihood ratio);
+* spikes: grain contacts in the residual of the smooth fit (onboard.analysis.spikes) mark gravel
+  (grain-supported, frictional matrix) or a mixed soil (coarse grains in a cohesive matrix).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from onboard.analysis.inversion import InversionResult, StrengthLaw
+from onboard.analysis.spikes import Spikes
+from onboard.report import SoilClass
+
+#: Spikes needed to call a soil grainy.
+MIN_SPIKES = 2
+#: Evidence (delta chi2 / sigma_eff^2) that moves the confidence by e between the two laws.
+EVIDENCE_SCALE = 4.0
+
+
+@dataclass(frozen=True, slots=True)
+class Classification:
+    soil_class: SoilClass
+    confidence: float
+    law: StrengthLaw
+    cohesive_evidence: float  # > 0 favours the cohesive law
+    spike_count: int
+
+
+def _sigmoid(x: float) -> float:
+    return 1.0 / (1.0 + math.exp(-max(min(x, 50.0), -50.0)))
+
+
+def classify(fits: dict[StrengthLaw, InversionResult], spikes: Spikes,
+             cohesive_share: float) -> Classification:
+    """Decide the class. ``cohesive_share`` is sigma_c's share of the strength at the final depth in
+    the fit with both strength parameters free (0 = purely frictional, 1 = purely cohesive)."""
+    fr, co = fits[StrengthLaw.FRICTIONAL], fits[StrengthLaw.COHESIVE]
+    s2 = max(fr.sigma_eff_mps2, co.sigma_eff_mps2) ** 2
+    evidence = (fr.chi2 - co.chi2) / s2 if s2 > 0 and math.isfinite(s2) else 0.0
+    # the free fit's split of the strength is a second, independent vote (weak at high speed)
+    vote = (cohesive_share - 0.5) * 4.0
+    p_coh = _sigmoid(evidence / EVIDENCE_SCALE + vote)
+    grainy = spikes.count >= MIN_SPIKES
+    p_grain = _sigmoid((spikes.count - MIN_SPIKES + 0.5) * 1.5)
+    if grainy:
+        cls = SoilClass.MIXED if p_coh > 0.5 else SoilClass.GRAVEL
+        law = StrengthLaw.COHESIVE_FRICTIONAL if cls is SoilClass.MIXED else StrengthLaw.FRICTIONAL
+        conf = p_grain * max(p_coh, 1 - p_coh)
+    else:
+        cls = SoilClass.COHESIVE if p_coh > 0.5 else SoilClass.FRICTIONAL
+        law = StrengthLaw.COHESIVE if cls is SoilClass.COHESIVE else StrengthLaw.FRICTIONAL
+        conf = (1 - p_grain) * max(p_coh, 1 - p_coh)
+    return Classification(cls, conf, law, evidence, spikes.count)
