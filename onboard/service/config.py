@@ -1,0 +1,203 @@
+"""The service's configuration: a TOML file (examples/service.toml) overridden by CLI flags.
+
+This module reads the config, probe and key files; everything else gets a ``ServiceConfig``.
+Any problem is a ConfigError naming the field.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from onboard.configfiles import load_probe, probe_from_dict, read_toml
+from onboard.detect import DetectorConfig
+from onboard.errors import ConfigError
+from onboard.link.imu import ImuConfig
+from onboard.physics.params import Probe
+from onboard.service.ingest import IngestConfig
+from onboard.service.params import Settings
+
+Addr = tuple[str, int]
+
+#: The probe of examples/probe_paper.toml (Johnson et al. 2008), when no probe is configured.
+PAPER_PROBE = Probe(8.0, 0.051, 30.0, 0.4, friction_coefficient=0.3, k0=0.5)
+SOURCES = ("auto", "batch", "highres_imu")
+
+
+@dataclass(frozen=True, slots=True)
+class ServiceConfig:
+    """Everything ``onboard run`` needs. Addresses are (host, port); ``gcs`` empty means: answer
+    the peers seen on the GCS socket; ``gcs_bind`` equal to ``probe_bind`` means one socket for
+    both links. ``recordings`` None: do not record. Times in s."""
+
+    settings: Settings
+    system_id: int = 1
+    component_id: int = 191
+    probe_bind: Addr = ("127.0.0.1", 14580)
+    gcs: tuple[Addr, ...] = (("127.0.0.1", 14550),)
+    gcs_bind: Addr = ("127.0.0.1", 0)
+    recordings: Path | None = Path("recordings")
+    signing_key: bytes | None = field(default=None, repr=False)  # never printed
+    require_signed_samples: bool = False
+    source: str = "auto"
+    sensor_id: int = 0
+    ingest: IngestConfig = field(default_factory=IngestConfig)
+    heartbeat_period_s: float = 1.0
+    probe_silent_s: float = 3.0
+    worker_queue: int = 4
+    exit_after_impacts: int | None = None
+    duration_s: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("system_id", "component_id"):
+            v = getattr(self, name)
+            if not 1 <= v <= 255:
+                raise ConfigError(name, f"must be 1..255, got {v}")
+        if self.source not in SOURCES:
+            raise ConfigError("source", f"must be one of {', '.join(SOURCES)}, got {self.source!r}")
+        if not 0 <= self.sensor_id <= 65535:
+            raise ConfigError("sensor_id", f"must be 0..65535, got {self.sensor_id}")
+        if not 1 <= self.worker_queue <= 64:
+            raise ConfigError("worker_queue", f"must be 1..64, got {self.worker_queue}")
+        if self.exit_after_impacts is not None and self.exit_after_impacts < 1:
+            raise ConfigError("exit_after_impacts", f"must be >= 1, got {self.exit_after_impacts}")
+        if self.duration_s is not None and not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise ConfigError("duration_s", f"must be > 0 s, got {self.duration_s}")
+        if self.signing_key is not None and len(self.signing_key) != 32:
+            raise ConfigError("key", "a signing key is 32 bytes")
+
+    @property
+    def shared_socket(self) -> bool:
+        """One UDP socket for the probe and the GCS (behind mavlink-router or MAVProxy)."""
+        return self.gcs_bind == self.probe_bind
+
+
+def parse_addr(field_name: str, text: str) -> Addr:
+    """``HOST:PORT`` -> (host, port); ConfigError(field_name) if malformed."""
+    host, sep, port = str(text).rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ConfigError(field_name, f"expected HOST:PORT, got {text!r}")
+    return host, int(port)
+
+
+def load_key(path: str | Path) -> bytes:
+    """A MAVLink 2 signing key file: 32 raw bytes or 64 hex characters (whitespace ignored)."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise ConfigError("key", f"cannot read {path} ({e.strerror})") from None
+    if len(data) == 32:
+        return data
+    text = data.decode("ascii", "replace").strip()
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text)
+        except ValueError:
+            pass
+    raise ConfigError("key", f"{path}: expected 32 raw bytes or 64 hex characters")
+
+
+_SERVICE_KEYS = {"system_id", "component_id", "probe_bind", "gcs", "gcs_bind", "recordings",
+                 "key_file", "require_signed_samples", "source", "sensor_id", "probe_file",
+                 "exit_after_impacts", "duration_s", "reorder_window"}  # fmt: skip
+_DETECTOR_KEYS = {"trigger_g", "pre_s", "rest_window_s", "rest_tol_g", "max_impact_s"}
+_IMU_KEYS = {"rate_hz", "axis", "instance", "sign", "scale_mps2", "batch_len"}
+_ANALYSIS_KEYS = {"gravity_mps2", "rho0_kgm3"}
+
+
+def _section(d: dict[str, Any], name: str, allowed: set[str]) -> dict[str, Any]:
+    sec = d.get(name, {})
+    if not isinstance(sec, dict):
+        raise ConfigError(name, "must be a table")
+    for key in sec:
+        if key not in allowed:
+            raise ConfigError(f"{name}.{key}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+    return sec
+
+
+def _typed(where: str, value: Any, kind: type) -> Any:
+    ok = isinstance(value, kind) and not (kind is not bool and isinstance(value, bool))
+    if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if not ok:
+        raise ConfigError(where, f"must be a {kind.__name__}, got {value!r}")
+    return value
+
+
+def config_from_dict(d: dict[str, Any], overrides: dict[str, Any], base_dir: Path) -> ServiceConfig:
+    """Build the config from a parsed TOML ``d`` and CLI ``overrides`` (None values ignored).
+
+    Override keys: the [service] keys, ``probe_file``, ``key_file``, ``gravity_mps2``,
+    ``rho0_kgm3``. Relative file paths in the TOML are taken from ``base_dir``.
+    """
+    for key in d:
+        if key not in ("service", "probe", "detector", "imu", "analysis"):
+            raise ConfigError(key, "unknown section (allowed: service, probe, detector, imu, analysis)")
+    svc = dict(_section(d, "service", _SERVICE_KEYS))
+    ana = dict(_section(d, "analysis", _ANALYSIS_KEYS))
+    det = _section(d, "detector", _DETECTOR_KEYS)
+    imu_d = _section(d, "imu", _IMU_KEYS)
+    for k, v in overrides.items():
+        if v is not None:
+            (ana if k in _ANALYSIS_KEYS else svc)[k] = v
+            if k in ("probe_file", "key_file"):
+                svc[f"_{k}_cli"] = True
+
+    def path(key: str) -> Path | None:
+        if key not in svc or svc[key] in ("", None):
+            return None
+        p = Path(_typed(f"service.{key}", svc[key], str))
+        return p if svc.get(f"_{key}_cli") or p.is_absolute() else base_dir / p
+
+    probe_path = path("probe_file")
+    if probe_path is not None and "probe" in d:
+        raise ConfigError("probe", "give either [probe] or service.probe_file, not both")
+    if probe_path is not None:
+        probe = load_probe(probe_path)
+    elif "probe" in d:
+        probe = probe_from_dict(_section(d, "probe", set(d["probe"])), where="[probe]")
+    else:
+        probe = PAPER_PROBE
+    g = _typed("analysis.gravity_mps2", ana.get("gravity_mps2", 9.81), float)
+    if not (math.isfinite(g) and 0.1 <= g <= 100.0):
+        raise ConfigError("gravity_mps2", f"must be within [0.1, 100] m/s^2, got {g}")
+    rho0 = _typed("analysis.rho0_kgm3", ana.get("rho0_kgm3", 0.0), float)
+    if not (math.isfinite(rho0) and (rho0 == 0 or 100.0 <= rho0 <= 5000.0)):
+        raise ConfigError("rho0_kgm3", f"must be 0 (unknown) or within [100, 5000], got {rho0}")
+    detector = DetectorConfig(gravity_mps2=g, **{k: _typed(f"detector.{k}", v, float)
+                                                   for k, v in det.items()})
+    imu = ImuConfig(**imu_d)
+    settings = Settings(probe, detector, g, rho0 if rho0 > 0 else None, imu)
+    gcs_raw = svc.get("gcs", ["127.0.0.1:14550"])
+    if isinstance(gcs_raw, str):
+        gcs_raw = [gcs_raw]
+    gcs = tuple(parse_addr("gcs", _typed("service.gcs", a, str)) for a in gcs_raw)
+    key_path = path("key_file")
+    rec = svc.get("recordings", "recordings")
+    recordings = None if rec in ("", None) else Path(_typed("service.recordings", rec, str))
+    return ServiceConfig(
+        settings=settings,
+        system_id=_typed("system_id", svc.get("system_id", 1), int),
+        component_id=_typed("component_id", svc.get("component_id", 191), int),
+        probe_bind=parse_addr("probe_bind", svc.get("probe_bind", "127.0.0.1:14580")),
+        gcs=gcs,
+        gcs_bind=parse_addr("gcs_bind", svc.get("gcs_bind", "127.0.0.1:0")),
+        recordings=recordings,
+        signing_key=load_key(key_path) if key_path is not None else None,
+        require_signed_samples=_typed("require_signed_samples",
+                                      svc.get("require_signed_samples", False), bool),
+        source=_typed("source", svc.get("source", "auto"), str),
+        sensor_id=_typed("sensor_id", svc.get("sensor_id", 0), int),
+        ingest=IngestConfig(window=_typed("reorder_window", svc.get("reorder_window", 8), int)),
+        exit_after_impacts=svc.get("exit_after_impacts"),
+        duration_s=svc.get("duration_s"),
+    )
+
+
+def load_config(path: str | Path | None, overrides: dict[str, Any] | None = None) -> ServiceConfig:
+    """Read ``path`` (None: defaults only) and apply ``overrides``."""
+    d = read_toml(path) if path is not None else {}
+    base = Path(path).resolve().parent if path is not None else Path.cwd()
+    return config_from_dict(d, overrides or {}, base)

@@ -1,0 +1,195 @@
+"""Sample batches as they arrive (duplicated, reordered, lost) -> batches in stream order (pure).
+
+A small reorder window by batch ``seq`` (mod 2**16) puts late batches back in place; duplicates and
+batches too late to place are dropped and counted; lost batches are counted as missing samples
+from the jump in sensor time (the released batches keep their real time stamps, so the detector
+and the analysis see the gap and flag ``samples_missing``). Batches whose rate or scale is absurd,
+or whose time goes backwards without the board's TIME_RESYNC flag, are dropped and counted by
+reason. Every structure is bounded: the window, the set of recent seqs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+from onboard.errors import ConfigError
+from onboard.samples import SampleBatch
+
+SEQ_MOD = 65536
+#: A seq this far ahead of the expected one is a board restart, not a loss.
+_RESTART_JUMP = 4096
+_RECENT = 256
+
+#: Drop reasons counted in IngestStats.dropped.
+DROP_REASONS = ("duplicate", "late", "bad_rate", "bad_scale", "time_backwards")
+
+
+@dataclass(frozen=True, slots=True)
+class IngestConfig:
+    """``window`` batches held to reorder, at most ``max_hold_s`` (receiver clock, s) before a
+    missing batch is declared lost; plausible ``rate_hz`` and ``|scale_mps2|`` ranges."""
+
+    window: int = 8
+    max_hold_s: float = 0.05
+    min_rate_hz: float = 10.0
+    max_rate_hz: float = 200_000.0
+    max_abs_scale_mps2: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.window <= 1024:
+            raise ConfigError("window", f"must be 1..1024 batches, got {self.window}")
+        if not (math.isfinite(self.max_hold_s) and 0 <= self.max_hold_s <= 5):
+            raise ConfigError("max_hold_s", f"must be within [0, 5] s, got {self.max_hold_s}")
+
+
+@dataclass(slots=True)
+class IngestStats:
+    """Counters since start: batches and samples released, samples lost in gaps, resyncs (board
+    restarts or TIME_RESYNC), and dropped batches by reason."""
+
+    batches: int = 0
+    samples: int = 0
+    samples_lost: int = 0
+    resyncs: int = 0
+    dropped: dict[str, int] = field(default_factory=lambda: dict.fromkeys(DROP_REASONS, 0))
+
+    @property
+    def dropped_total(self) -> int:
+        return sum(self.dropped.values())
+
+
+class Ingest:
+    """Feed every received batch to :meth:`push`, call :meth:`poll` now and then; both return
+    the batches now ready, in stream order."""
+
+    def __init__(self, config: IngestConfig | None = None) -> None:
+        self.config = config or IngestConfig()
+        self.stats = IngestStats()
+        self._expected: int | None = None  # seq of the next batch to release
+        self._pending: dict[int, SampleBatch] = {}
+        self._end_us: float | None = None  # sensor time just after the last released sample
+        self._rate_hz = math.nan
+        self._recent: deque[int] = deque(maxlen=_RECENT)
+        self._recent_set: set[int] = set()
+        self._late_run = 0  # consecutive batches too late to place (many: a restart)
+        self._back_run = 0  # consecutive batches going back in time (many: a clock step)
+
+    @property
+    def pending(self) -> int:
+        """Batches held in the reorder window."""
+        return len(self._pending)
+
+    def push(self, batch: SampleBatch, resync: bool = False) -> list[SampleBatch]:
+        """Take one batch (``resync``: the board set TIME_RESYNC); return the batches released."""
+        cfg = self.config
+        if not (math.isfinite(batch.rate_hz) and cfg.min_rate_hz <= batch.rate_hz <= cfg.max_rate_hz):
+            return self._drop("bad_rate")
+        s = batch.scale_mps2
+        if not (math.isfinite(s) and 0 < abs(s) <= cfg.max_abs_scale_mps2):
+            return self._drop("bad_scale")
+        seq = batch.seq % SEQ_MOD
+        if resync:
+            out = self._release_all()
+            self._restart(seq)
+            return out + self._release(batch, resync=True)
+        if self._expected is None:
+            self._restart(seq)
+        assert self._expected is not None
+        ahead = (seq - self._expected) % SEQ_MOD
+        behind = ahead >= SEQ_MOD // 2
+        if seq in self._pending or (behind and seq in self._recent_set):
+            return self._drop("duplicate")
+        if behind:
+            self._late_run += 1
+            if self._late_run <= 2 * cfg.window:
+                return self._drop("late")
+        self._late_run = 0
+        if behind or ahead >= _RESTART_JUMP:  # the board restarted its numbering
+            out = self._release_all()
+            self._restart(seq)
+            self.stats.resyncs += 1
+            return out + self._release(batch, resync=True)
+        self._pending[seq] = batch
+        out = self._release_ready()
+        while len(self._pending) > cfg.window:  # the gap will not fill: give it up
+            out += self._skip_gap()
+        return out
+
+    def poll(self, now_s: float) -> list[SampleBatch]:
+        """Release what waits behind a gap held longer than ``max_hold_s`` (receiver clock)."""
+        out: list[SampleBatch] = []
+        while self._pending:
+            oldest = min(b.recv_time_s for b in self._pending.values())
+            if now_s - oldest < self.config.max_hold_s:
+                break
+            out += self._skip_gap()
+        return out
+
+    def flush(self) -> list[SampleBatch]:
+        """Release everything held (end of the stream)."""
+        return self._release_all()
+
+    # -- internals -------------------------------------------------------------------------------
+
+    def _drop(self, reason: str) -> list[SampleBatch]:
+        self.stats.dropped[reason] += 1
+        return []
+
+    def _restart(self, seq: int) -> None:
+        self._expected = seq
+
+    def _release_ready(self) -> list[SampleBatch]:
+        out: list[SampleBatch] = []
+        while self._expected is not None and self._expected in self._pending:
+            b = self._pending.pop(self._expected)
+            self._expected = (self._expected + 1) % SEQ_MOD
+            out += self._release(b, resync=False)
+        return out
+
+    def _skip_gap(self) -> list[SampleBatch]:
+        """Give up on the missing seqs before the first held one; release from there."""
+        assert self._expected is not None
+        exp = self._expected
+        first = min(self._pending, key=lambda q: (q - exp) % SEQ_MOD)
+        self._expected = first
+        return self._release_ready()
+
+    def _release_all(self) -> list[SampleBatch]:
+        out: list[SampleBatch] = []
+        while self._pending:
+            out += self._skip_gap()
+        return out
+
+    def _remember(self, seq: int) -> None:
+        if len(self._recent) == self._recent.maxlen:
+            self._recent_set.discard(self._recent[0])
+        self._recent.append(seq)
+        self._recent_set.add(seq)
+
+    def _release(self, b: SampleBatch, resync: bool) -> list[SampleBatch]:
+        n = int(b.counts.size)
+        end_us = b.t_first_us + n * 1e6 / b.rate_hz
+        if self._end_us is not None and not resync:
+            if math.isfinite(self._rate_hz) and abs(b.rate_hz - self._rate_hz) > 1e-6 * self._rate_hz:
+                self.stats.resyncs += 1  # a new rate: a new stream (times are still honest)
+            else:
+                gap = round((b.t_first_us - self._end_us) * b.rate_hz / 1e6)
+                if gap < 0 and self._back_run < self.config.window:
+                    self._back_run += 1
+                    self._remember(b.seq % SEQ_MOD)
+                    return self._drop("time_backwards")
+                if gap < 0:  # the clock stepped back for good (no TIME_RESYNC): follow it
+                    self.stats.resyncs += 1
+                else:
+                    self.stats.samples_lost += gap
+        elif resync and self._end_us is not None:
+            self.stats.resyncs += 1
+        self._back_run = 0
+        self._remember(b.seq % SEQ_MOD)
+        self._end_us = end_us
+        self._rate_hz = b.rate_hz
+        self.stats.batches += 1
+        self.stats.samples += n
+        return [b]

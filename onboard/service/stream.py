@@ -1,0 +1,144 @@
+"""Probe sample messages -> ingest -> ring of raw batches -> impact detector -> closed impacts.
+
+No sockets, no clock: the receive time ``now`` (service clock, s) comes with each call. The first
+kind of sample message seen (batches or HIGHRES_IMU) is the source unless one is configured; the
+other kind is then dropped and counted.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import deque
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from onboard.detect import ImpactDetector
+from onboard.errors import LinkError
+from onboard.impact import Impact
+from onboard.link.dialect import soilprobe as dialect
+from onboard.link.imu import HighresImuAssembler
+from onboard.link.messages import msg_to_batch
+from onboard.samples import SampleBatch
+from onboard.service.ingest import Ingest, IngestConfig
+from onboard.service.params import Settings
+
+log = logging.getLogger(__name__)
+
+#: Raw batches kept for recordings (at 20 kHz, 115 per batch: about 23 s; bounded whatever comes).
+RING_BATCHES = 4096
+_TIME_RESYNC = int(dialect.SOILPROBE_BATCH_FLAGS_TIME_RESYNC)
+
+
+@dataclass(frozen=True, slots=True)
+class ClosedImpact:
+    """An impact the detector closed, the raw batches covering its window, and ``since_s``: when
+    (service clock) it began to be collected."""
+
+    impact: Impact
+    batches: tuple[SampleBatch, ...]
+    since_s: float
+
+
+class SampleStream:
+    """Feed it the probe's sample messages; it returns the impacts they close."""
+
+    def __init__(self, settings: Settings, ingest: IngestConfig, source: str = "auto",
+                 sensor_id: int = 0) -> None:  # fmt: skip
+        self.settings = settings
+        self.sensor_id = sensor_id
+        self.ingest = Ingest(ingest)
+        self.imu = HighresImuAssembler(settings.imu)
+        self.detector = ImpactDetector(settings.detector)
+        self.ring: deque[SampleBatch] = deque(maxlen=RING_BATCHES)
+        self.dropped: dict[str, int] = {}
+        self.source: str | None = None if source == "auto" else source
+        self._since: float | None = None
+        self._detector_stale = False
+        self._last_t = -np.inf
+        self._next_impact_id = 1
+
+    @property
+    def collecting(self) -> bool:
+        return self.detector.collecting
+
+    def on_batch(self, msg: Any, now: float) -> list[ClosedImpact]:
+        """A SOILPROBE_SAMPLE_BATCH (other sensors' and invalid ones are dropped and counted)."""
+        if not self._take("batch"):
+            return []
+        if int(msg.sensor_id) != self.sensor_id:
+            self._drop("other_sensor")
+            return []
+        try:
+            batch = msg_to_batch(msg, now, msg.get_srcSystem())
+        except LinkError:
+            self._drop("invalid_batch")
+            return []
+        return self.feed(self.ingest.push(batch, resync=bool(int(msg.flags) & _TIME_RESYNC)), now)
+
+    def on_imu(self, msg: Any, now: float) -> list[ClosedImpact]:
+        """A HIGHRES_IMU (one sample of the configured axis and instance)."""
+        if not self._take("highres_imu"):
+            return []
+        released: list[SampleBatch] = []
+        for b in self.imu.push(msg, now):
+            released += self.ingest.push(b)
+        return self.feed(released, now)
+
+    def poll(self, now: float) -> list[ClosedImpact]:
+        """Release batches held behind a gap for too long."""
+        return self.feed(self.ingest.poll(now), now)
+
+    def apply(self, settings: Settings) -> None:
+        """New parameters; the detector takes them once no impact is open."""
+        self.settings = settings
+        self.imu.config = settings.imu
+        if self.detector.collecting:
+            self._detector_stale = True  # never change the trigger under an open impact
+        else:
+            self.detector.config = settings.detector
+
+    def _take(self, source: str) -> bool:
+        if self.source is None:
+            self.source = source
+            log.info("sample source: %s", source)
+        if self.source != source:
+            self._drop(f"not_{self.source}")
+            return False
+        return True
+
+    def _drop(self, reason: str) -> None:
+        self.dropped[reason] = self.dropped.get(reason, 0) + 1
+
+    def feed(self, batches: list[SampleBatch], now: float) -> list[ClosedImpact]:
+        """Released batches -> the ring and the detector; returns the impacts they closed."""
+        if not batches:
+            return []
+        self.ring.extend(batches)
+        t = np.concatenate([b.t_s for b in batches])
+        a = np.concatenate([b.accel_mps2 for b in batches])
+        if t[0] <= self._last_t:  # the stream restarted its clock: a fresh detector
+            log.warning("sample time went back %.3f s: restarting detection", self._last_t - t[0])
+            self.detector = ImpactDetector(self.settings.detector, self._next_impact_id)
+            self._since = None
+        self._last_t = float(t[-1])
+        since = self._since if self._since is not None else now
+        out: list[ClosedImpact] = []
+        for imp in self.detector.push(t, a):
+            self._next_impact_id = imp.impact_id + 1
+            out.append(ClosedImpact(imp, self._covering(imp), since))
+            since = now  # a second impact in one block started after the first closed
+        if not self.detector.collecting:
+            self._since = None
+        elif out or self._since is None:
+            self._since = since
+        if self._detector_stale and not self.detector.collecting:
+            self.detector.config = self.settings.detector
+            self._detector_stale = False
+        return out
+
+    def _covering(self, imp: Impact) -> tuple[SampleBatch, ...]:
+        t0, t1 = float(imp.t_s[0]), float(imp.t_s[-1])
+        return tuple(b for b in self.ring if b.t_first_us * 1e-6 <= t1
+                     and b.t_first_us * 1e-6 + b.counts.size / b.rate_hz >= t0)  # fmt: skip

@@ -1,0 +1,126 @@
+"""The analysis worker: impacts in through a bounded queue, analysis + recording on its own thread,
+results out through a queue the main loop drains. The I/O thread never analyses nor writes files."""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from onboard.analysis.pipeline import AnalysisConfig, analyze_impact
+from onboard.analysis.result import ImpactAnalysis
+from onboard.errors import RecordingError
+from onboard.impact import Impact
+from onboard.recorder import ImpactRecord, LogLine, Recorder
+from onboard.samples import SampleBatch
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class Job:
+    """One closed impact: its samples, the raw batches covering it, the settings in force, and
+    ``since_s`` (service clock) from which its log lines are kept; ``closed_s`` when it closed."""
+
+    impact: Impact
+    batches: tuple[SampleBatch, ...]
+    analysis: AnalysisConfig
+    params: dict[str, float]
+    metadata: dict[str, str]
+    since_s: float
+    closed_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class JobResult:
+    """What came of a Job: the analysis (None only if it crashed: ``error``), the recording's
+    path or ``recording_error`` (RecordingError text; "" if fine or not recording)."""
+
+    job: Job
+    analysis: ImpactAnalysis | None
+    recording: Path | None = None
+    recording_error: str = ""
+    error: BaseException | None = field(default=None, repr=False)
+
+
+class Worker:
+    """Runs ``analyze_impact`` then ``Recorder.record`` for each submitted Job, one at a time.
+
+    ``lines_since(t_s)`` supplies the log lines recorded with each impact. :meth:`submit` never
+    blocks: False if the queue is full (the caller counts the lost impact).
+    """
+
+    def __init__(self, recorder: Recorder | None, lines_since: Callable[[float], tuple[LogLine, ...]],
+                 queue_len: int = 4) -> None:  # fmt: skip
+        self._recorder = recorder
+        self._lines_since = lines_since
+        self._jobs: queue.Queue[Job | None] = queue.Queue(maxsize=queue_len)
+        self._results: queue.Queue[JobResult] = queue.Queue()
+        self._lock = threading.Lock()
+        self._outstanding = 0  # submitted, result not yet put
+        self._thread = threading.Thread(target=self._run, name="analysis-worker", daemon=True)
+        self._thread.start()
+
+    @property
+    def busy(self) -> bool:
+        """True while a job is queued or being worked on."""
+        with self._lock:
+            return self._outstanding > 0
+
+    def submit(self, job: Job) -> bool:
+        with self._lock:
+            try:
+                self._jobs.put_nowait(job)
+            except queue.Full:
+                return False
+            self._outstanding += 1
+        return True
+
+    def results(self) -> list[JobResult]:
+        """The results finished since the last call (never blocks)."""
+        out: list[JobResult] = []
+        while True:
+            try:
+                out.append(self._results.get_nowait())
+            except queue.Empty:
+                return out
+
+    def stop(self, timeout_s: float) -> bool:
+        """Finish the queued jobs (at most ``timeout_s``), then end the thread; True if it ended."""
+        try:
+            self._jobs.put(None, timeout=timeout_s)
+        except queue.Full:
+            return False
+        self._thread.join(timeout_s)
+        return not self._thread.is_alive()
+
+    def _run(self) -> None:
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            try:
+                self._results.put(self._work(job))
+            finally:
+                with self._lock:
+                    self._outstanding -= 1
+
+    def _work(self, job: Job) -> JobResult:
+        try:
+            analysis = analyze_impact(job.impact, job.analysis)
+        except Exception as exc:  # noqa: BLE001 - handed to the loop, which logs it with context
+            return JobResult(job, None, error=exc)
+        if self._recorder is None:
+            return JobResult(job, analysis)
+        record = ImpactRecord(job.impact, analysis, job.batches, job.params,
+                              self._lines_since(job.since_s), job.metadata)  # fmt: skip
+        try:
+            path = self._recorder.record(record)
+        except RecordingError as exc:
+            return JobResult(job, analysis, recording_error=str(exc))
+        except Exception as exc:  # noqa: BLE001 - the report still goes out; the loop logs it
+            return JobResult(job, analysis, recording_error=f"{type(exc).__name__}: {exc}", error=exc)
+        return JobResult(job, analysis, recording=path)
