@@ -30,8 +30,9 @@ def param_name(raw: Any) -> str:
 
 
 def param_value_msg(codec: MavCodec, table: ParamTable, index: int) -> Any:
-    _, name, value = table.items()[index]
-    return codec.mav.param_value_encode(name.encode("ascii"), value, REAL32, len(table), index)
+    _, name, _ = table.items()[index]
+    return codec.mav.param_value_encode(name.encode("ascii"), table.wire_value(name), REAL32,
+                                        len(table), index)  # fmt: skip
 
 
 def param_list(codec: MavCodec, table: ParamTable) -> list[Any]:

@@ -86,7 +86,7 @@ def settings_to_values(s: Settings) -> dict[str, float]:
         "MAX_IMP_S": d.max_impact_s, "IMU_AXIS": float(_AXES.index(imu.axis)),
         "IMU_SIGN": imu.sign, "IMU_INST": float(imu.instance),
     }  # fmt: skip
-    return {k: f32(v) for k, v in values.items()}
+    return {k: float(v) for k, v in values.items()}
 
 
 def values_to_settings(v: dict[str, float], imu_base: ImuConfig) -> Settings:
@@ -132,7 +132,8 @@ _IMU_FIELD = {"sign": "IMU_SIGN", "instance": "IMU_INST", "axis": "IMU_AXIS"}
 
 
 class ParamTable:
-    """The parameter values in force (float32-rounded) and the Settings they make."""
+    """The parameter values in force and the Settings they make. Values are kept exact (a probe
+    file's 0.051 m stays 0.051 m); only the wire rounds them to float32 (:meth:`wire_value`)."""
 
     def __init__(self, settings: Settings) -> None:
         self._values = settings_to_values(settings)
@@ -149,6 +150,10 @@ class ParamTable:
     def value(self, name: str) -> float:
         return self._values[name]
 
+    def wire_value(self, name: str) -> float:
+        """The value as a REAL32 PARAM_VALUE carries it."""
+        return f32(self._values[name])
+
     def items(self) -> list[tuple[int, str, float]]:
         """(index, name, value) of every parameter, in order."""
         return [(i, n, self._values[n]) for i, n in enumerate(NAMES)]
@@ -161,7 +166,7 @@ class ParamTable:
         if name not in self._values:
             return SetResult(name, math.nan, False, f"{name}: unknown parameter")
         trial = dict(self._values)
-        trial[name] = f32(value) if math.isfinite(value) else float(value)
+        trial[name] = float(value)
         try:
             settings = values_to_settings(trial, self._imu_base)
         except ConfigError as e:
