@@ -309,3 +309,47 @@ def test_signing_refuses_unsigned_param_set_and_commands() -> None:
         assert all(m._signed for m in got)  # noqa: SLF001 - everything we send is signed
     finally:
         rig.close()
+
+
+def test_highres_imu_source_locks_in(rig: Rig) -> None:
+    mav = rig.board_codec.mav
+    for i in range(1000):  # 1 s at 1 kHz, hanging at rest: zacc = -g (FRD)
+        msg = mav.highres_imu_encode(2_000_000 + i * 1000, 0.0, 0.0, -9.81, 0, 0, 0, 0, 0, 0, 0, 0, 0, 20,
+                                     0b111, 0)  # fmt: skip
+        rig.from_board(msg)
+    rig.step(0.0, 3)
+    for d in board_datagrams(rig.board_codec, 0.05, ()):
+        rig.board.send(d, rig.svc_probe.addr)
+    rig.step(0.1, 2)
+    st = rig.loop.current_stats()
+    assert rig.loop.stream.source == "highres_imu"
+    assert st.highres_imu == 1000 and st.samples >= 900  # the last partial batch is still open
+    assert st.samples_lost == 0 and st.dropped_by_reason.get("not_highres_imu", 0) > 0
+    t = rig.loop.stream.ring[-1]
+    assert abs(float(t.accel_mps2.mean()) - 9.81) < 0.01  # sign -1 on z: +g at rest
+
+
+def test_one_socket_mode() -> None:
+    clock = FakeClock()
+    bus = MemoryBus()
+    svc, board, gcs = bus.endpoint("svc"), bus.endpoint("board"), bus.endpoint("gcs")
+    settings = Settings(PROBE, DetectorConfig(), 9.81, None, ImuConfig())
+    cfg = ServiceConfig(settings=settings, gcs=(), recordings=None, probe_bind=("x", 1), gcs_bind=("x", 1))
+    assert cfg.shared_socket
+    pc, gc = make_codecs(1, 191, None, False, True)
+    assert pc is gc
+    loop = ServiceLoop(cfg, Links(svc, None, pc, gc, ()), None, clock=clock)
+    try:
+        bcodec, gcodec = MavCodec(1, COMPID_BOARD), MavCodec(255, 190)
+        for d in board_datagrams(bcodec, 0.2, ()):
+            board.send(d, svc.addr)
+        gcs.send(gcodec.encode(gcodec.mav.param_request_list_encode(1, 191)), svc.addr)
+        for _ in range(3):
+            clock.t += 0.5
+            loop.step()
+        got = Rig.received(gcs, gcodec)
+        assert [m.get_type() for m in got].count("PARAM_VALUE") == len(NAMES)
+        assert "HEARTBEAT" in [m.get_type() for m in got]  # to every peer seen
+        assert loop.current_stats().samples > 3000
+    finally:
+        loop.shutdown(5.0)

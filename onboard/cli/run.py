@@ -31,7 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--probe", metavar="PROBE.toml", help="probe geometry and mass")
     p.add_argument("--probe-bind", metavar="HOST:PORT", help="probe link (default 127.0.0.1:14580)")
     p.add_argument("--gcs", metavar="HOST:PORT", action="append",
-                   help="ground station address, repeatable (default 127.0.0.1:14550)")
+                   help="ground station address, repeatable (default 127.0.0.1:14550); "
+                        "'peers': every peer heard on the GCS socket")
     p.add_argument("--gcs-bind", metavar="HOST:PORT",
                    help="GCS socket (default 127.0.0.1:0; equal to --probe-bind: one socket)")
     p.add_argument("--system-id", type=int, help="MAVLink system id (default 1)")
@@ -58,6 +59,8 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
         "require_signed_samples": args.require_signed_samples,
         "exit_after_impacts": args.exit_after_impacts, "duration_s": args.duration,
     }  # fmt: skip
+    if args.gcs == ["peers"]:
+        ov["gcs"] = []
     return ov
 
 
@@ -78,7 +81,7 @@ def _open(cfg: ServiceConfig) -> tuple[Links, list[UdpTransport]]:
 def run(args: argparse.Namespace) -> int:
     logging.basicConfig(level=args.log_level, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     try:
-        if args.gcs:
+        if args.gcs and args.gcs != ["peers"]:
             for a in args.gcs:
                 parse_addr("--gcs", a)
         cfg = load_config(args.config, _overrides(args))

@@ -1,0 +1,77 @@
+"""Service configuration (file + overrides) and the parameter table's validation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from onboard.errors import ConfigError
+from onboard.service.config import PAPER_PROBE, load_config
+from onboard.service.params import NAMES, ParamTable
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_example_config_loads_and_flags_override() -> None:
+    cfg = load_config(ROOT / "examples" / "service.toml")
+    assert cfg.settings.probe == PAPER_PROBE
+    assert (cfg.system_id, cfg.component_id, cfg.probe_bind) == (1, 191, ("127.0.0.1", 14580))
+    assert cfg.gcs == (("127.0.0.1", 14550),) and not cfg.shared_socket
+    cfg = load_config(ROOT / "examples" / "service.toml", {
+        "gcs": ["10.0.0.2:14550", "10.0.0.3:14551"], "probe_file": str(ROOT / "examples/probe_small.toml"),
+        "gravity_mps2": 1.62, "rho0_kgm3": 1600.0, "gcs_bind": "127.0.0.1:14580", "system_id": 7,
+    })  # fmt: skip
+    assert cfg.gcs == (("10.0.0.2", 14550), ("10.0.0.3", 14551))
+    assert cfg.settings.probe.mass_kg == 2.5 and cfg.system_id == 7 and cfg.shared_socket
+    assert cfg.settings.gravity_mps2 == cfg.settings.detector.gravity_mps2 == 1.62
+    assert cfg.settings.rho0_kgm3 == 1600.0
+    assert load_config(None, {"gcs": []}).gcs == ()
+
+
+@pytest.mark.parametrize(("text", "field"), [
+    ("[detector]\ntrigger_g = -1.0\n", "trigger_g"),
+    ("[service]\nprobe_bind = 'nowhere'\n", "probe_bind"),
+    ("[service]\nsystem_id = 0\n", "system_id"),
+    ("[service]\nsource = 'radio'\n", "source"),
+    ("[service]\nbogus = 1\n", "service.bogus"),
+    ("[analysis]\ngravity_mps2 = 0.0\n", "gravity_mps2"),
+    ("[probe]\nmass_kg = 8.0\n", "diameter_m"),
+    ("[imu]\naxis = 'w'\n", "axis"),
+    ("[service]\nkey_file = 'missing.key'\n", "key"),
+])  # fmt: skip
+def test_bad_config_names_the_field(tmp_path: Path, text: str, field: str) -> None:
+    f = tmp_path / "svc.toml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as e:
+        load_config(f)
+    assert e.value.field == field
+
+
+def test_key_file_hex_or_raw(tmp_path: Path) -> None:
+    (tmp_path / "hex.key").write_text("ab" * 32 + "\n")
+    (tmp_path / "raw.key").write_bytes(bytes(range(32)))
+    (tmp_path / "svc.toml").write_text("[service]\nkey_file = 'hex.key'\n")
+    assert load_config(tmp_path / "svc.toml").signing_key == b"\xab" * 32
+    assert load_config(None, {"key_file": str(tmp_path / "raw.key")}).signing_key == bytes(range(32))
+    assert "signing_key" not in repr(load_config(None, {"key_file": str(tmp_path / "raw.key")}))
+
+
+def test_param_table_refuses_what_does_not_construct() -> None:
+    table = ParamTable(load_config(None).settings)
+    assert [n for _, n, _ in table.items()] == list(NAMES)
+    ok = table.set("PRB_MASS_KG", 9.5)
+    assert ok.accepted and table.settings.probe.mass_kg == 9.5
+    for name, value, why in [("PRB_MASS_KG", -1.0, "mass_kg"), ("PRB_CONE_DEG", 90.0, "cone"),
+                             ("PRB_AFT_LEN_M", 0.01, "aftbody"), ("TRIG_G", float("nan"), "trigger_g"),
+                             ("IMU_AXIS", 3.0, "IMU_AXIS"), ("IMU_SIGN", 0.5, "sign"),
+                             ("GRAVITY", 0.0, "GRAVITY"), ("RHO0_KGM3", 50.0, "RHO0_KGM3")]:
+        before = table.as_dict()
+        r = table.set(name, value)
+        assert not r.accepted and r.value == before[name] and table.as_dict() == before
+        assert r.error.startswith(name) and why in r.error
+    assert not table.set("NOPE", 1.0).accepted
+    g = table.set("GRAVITY", 3.71)
+    assert g.accepted and table.settings.detector.gravity_mps2 == 3.71
+    assert table.set("RHO0_KGM3", 0.0).accepted and table.settings.rho0_kgm3 is None
+    assert table.set("IMU_AXIS", 0.0).accepted and table.settings.imu.axis == "x"
