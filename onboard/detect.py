@@ -72,11 +72,14 @@ class ImpactDetector:
         """Append samples (sensor time, s; specific force, m/s^2). Returns the impacts that closed."""
         t = np.asarray(t_s, dtype=np.float64)
         a = np.asarray(accel_mps2, dtype=np.float64)
-        keep = np.isfinite(t) & np.isfinite(a) & (t > self._last_t)
-        if not keep.all():
-            t, a = t[keep], a[keep]
-            order_ok = np.concatenate([[True], np.diff(t) > 0])
-            t, a = t[order_ok], a[order_ok]
+        keep = np.isfinite(t) & np.isfinite(a)
+        t, a = t[keep], a[keep]
+        if t.size == 0:
+            return []
+        # only samples later than every sample before them (time never goes backwards)
+        prev_max = np.maximum.accumulate(np.concatenate([[self._last_t], t[:-1]]))
+        later = t > prev_max
+        t, a = t[later], a[later]
         if t.size == 0:
             return []
         if t.size > 1 and not math.isfinite(self._rate_hz):
@@ -159,13 +162,22 @@ class ImpactDetector:
             self._blocks.append((t.copy(), a.copy()))
 
     def _update_level(self) -> None:
-        """Track the quiet level from the most recent ~20 ms (median: robust to spikes)."""
+        """Track the quiet level: the median of the last ~20 ms (robust to spikes). A rise of more
+        than a quarter of the trigger is not followed, so a slow onset cannot drag the level up
+        until it never triggers; a fall (release into free fall) is followed at once."""
         if not self._blocks:
             return
-        tail = [b[1] for b in list(self._blocks)[-8:]]
-        recent = np.concatenate(tail)
-        n = max(16, int(0.02 * self._rate_hz)) if math.isfinite(self._rate_hz) else 64
-        self._level = float(np.median(recent[-n:]))
+        want = max(16, int(0.02 * self._rate_hz)) if math.isfinite(self._rate_hz) else 64
+        tail: list[FloatArray] = []
+        have = 0
+        for _bt, ba in reversed(self._blocks):
+            tail.append(ba)
+            have += ba.size
+            if have >= want:
+                break
+        new = float(np.median(np.concatenate(tail)))
+        if not math.isfinite(self._level) or new <= self._level + 0.25 * self._trigger_mps2():
+            self._level = new
 
     def _trim(self, t_keep_from: float) -> None:
         while self._blocks and self._blocks[0][0][-1] < t_keep_from:
@@ -193,6 +205,7 @@ class ImpactDetector:
         self._blocks.clear()
         keep = t >= t[-1] - self.config.pre_s
         self._blocks.append((t[keep], a[keep]))
+        self._level = math.nan  # the rest is the new quiet level
         self._update_level()
         return imp
 

@@ -57,7 +57,7 @@ class Penetration:
 
 def _coefficients(
     z: FloatArray, probe: Probe, layers: tuple[tuple[float, Soil], ...], gravity_mps2: float,
-    contacts: GrainContacts | None,
+    contacts: GrainContacts | None, drag_kgpm: float = 0.0,
 ) -> tuple[FloatArray, FloatArray]:
     kk = axial_factor(probe)
     sn = math.sin(probe.theta_rad)
@@ -65,6 +65,7 @@ def _coefficients(
     a = np.empty_like(z)
     b = np.empty_like(z)
     cg = drag_coefficient_kgpm(z, contacts) if contacts is not None else np.zeros_like(z)
+    cg = cg + drag_kgpm  # a descent brake (drogue, tether, water) that goes on acting as D = C v^2
     tops = [top for top, _ in layers] + [math.inf]
     for (top, soil), bottom in zip(layers, tops[1:], strict=True):
         m = (z >= top) & (z < bottom) if top > 0 else z < bottom
@@ -87,6 +88,7 @@ def penetrate(
     v0_mps: float,
     gravity_mps2: float,
     contacts: GrainContacts | None = None,
+    drag_kgpm: float = 0.0,
 ) -> Penetration:
     """Integrate from contact at ``v0_mps`` (m/s) to the stop; layers are (top depth m, soil)."""
     dz = DZ_MAX_M
@@ -103,7 +105,7 @@ def penetrate(
             raise ConfigError("soil", f"the probe does not stop within {DEPTH_LIMIT_M:g} m "
                                       f"(too soft for this probe and speed)")
         zs = z0 + 0.5 * dz * np.arange(2 * CHUNK_CELLS + 1, dtype=np.float64)
-        a, b = _coefficients(zs, probe, layers, gravity_mps2, contacts)
+        a, b = _coefficients(zs, probe, layers, gravity_mps2, contacts, drag_kgpm)
         am, bm = a[1::2], b[1::2]
         ah = am * dz
         alpha = np.exp(-ah)

@@ -104,7 +104,10 @@ def synthesize(
     if preset.grain_size_m is not None:
         contacts = grain_contacts(preset.grain_size_m, preset.grain_fraction, DEPTH_LIMIT_M,
                                   np.random.default_rng(grain_ss), grain_model)
-    pen = penetrate(probe, preset.soil_layers(), v0_mps, gravity_mps2, contacts)
+    # a steady descent is held at v0 by a brake that balances the weight, D = Mp g (v / v0)^2; it
+    # keeps acting in the ground (a drogue or water does not let go at contact)
+    drag = probe.mass_kg * gravity_mps2 / v0_mps**2 if descent == "steady" else 0.0
+    pen = penetrate(probe, preset.soil_layers(), v0_mps, gravity_mps2, contacts, drag)
     t_contact = pre_s + float(np.random.default_rng(phase_ss).uniform(0.0, 1.0 / sensor.rate_hz))
     t_stop = t_contact + pen.duration_s
     out = sensor.sample(

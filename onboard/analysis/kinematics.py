@@ -179,7 +179,7 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float) -> Measur
     ak = np.concatenate([[float(np.interp(t_c, t, a))], a[sel], [float(np.interp(t_stop, t, a))]])
     vk = np.concatenate([[v0], v[sel], [0.0]])
     zk = cumulative_trapezoid(vk, tk, initial=0.0)
-    soil_sf = ak - pre_level if descent is Descent.STEADY else ak
+    soil_sf = ak - pre_level * (vk / max(v0, 1e-9)) ** 2 if descent is Descent.STEADY else ak
     return MeasuredImpact(
         kinematics=Kinematics(tk - t_c, ak, vk, zk),
         t_contact_s=t_c,

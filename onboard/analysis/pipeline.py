@@ -78,7 +78,11 @@ def analyze_impact(impact: Impact, cfg: AnalysisConfig) -> ImpactAnalysis:
     kin = m.kinematics
     if kin.t_s.size < 20 or not m.impact_velocity_mps > 0:
         return ImpactAnalysis(_empty_report(impact, m, flags | {Flag.FIT_POOR}), kin, None)
-    soil_a = kin.accel_mps2 - (m.pre_level_mps2 if m.descent is Descent.STEADY else 0.0)
+    # in a steady descent the brake that balanced the weight (drogue, tether, water) goes on acting
+    # as a quadratic drag, Mp g (v / v0)^2: take it off to leave the soil's share
+    brake = (m.pre_level_mps2 * (kin.v_mps / m.impact_velocity_mps) ** 2
+             if m.descent is Descent.STEADY else 0.0)
+    soil_a = kin.accel_mps2 - brake
     data = prepare(kin, probe, soil_a)
     # The class comes from the trace alone (rho0 free), so that knowing rho0 cannot change it.
     both = invert(data, probe, g, StrengthLaw.COHESIVE_FRICTIONAL)

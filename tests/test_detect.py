@@ -1,0 +1,90 @@
+"""Impact detection on a stream, a block at a time."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from onboard.detect import DetectorConfig, ImpactDetector, count_missing, detect_impacts
+from onboard.impact import Flag
+from onboard.physics import Probe
+from sim_sitl.presets import get_preset
+from sim_sitl.synth import synthesize
+
+PROBE = Probe(8.0, 0.051, 30.0, 0.4, 0.3, 0.5)
+
+
+def _stream(presets: list[str], v0: float = 8.0) -> tuple[np.ndarray, np.ndarray, list[float]]:
+    """Several impacts back to back on one continuous time base."""
+    ts, as_, contacts = [], [], []
+    t0 = 0.0
+    for i, name in enumerate(presets):
+        tr = synthesize(get_preset(name), PROBE, v0, seed=10 + i, pre_s=0.1, post_s=0.2)
+        ts.append(tr.t_s + t0)
+        as_.append(tr.accel_mps2)
+        contacts.append(tr.truth["t_contact_s"] + t0)
+        t0 = float(ts[-1][-1]) + 1.0 / 20000
+    return np.concatenate(ts), np.concatenate(as_), contacts
+
+
+@pytest.mark.parametrize("block", [1, 29, 115, 4096, 10**6])
+def test_same_impacts_whatever_the_block_size(block: int) -> None:
+    t, a, contacts = _stream(["frictional", "cohesive", "gravel"])
+    imps = detect_impacts(t, a, DetectorConfig(), block=block)
+    assert len(imps) == 3
+    for imp, tc in zip(imps, contacts, strict=True):
+        # the trigger comes within a few ms after contact; the window holds the pre-trigger part
+        assert 0 <= imp.t_s[imp.i_contact] - tc < 0.01
+        assert imp.t_s[0] < tc - 0.05
+        assert not imp.flags
+    assert [i.impact_id for i in imps] == [1, 2, 3]
+
+
+def test_steady_descent_reads_g_before_contact() -> None:
+    tr = synthesize(get_preset("frictional"), PROBE, 5.0, descent="steady", seed=3)
+    imps = detect_impacts(tr.t_s, tr.accel_mps2, DetectorConfig())
+    assert len(imps) == 1
+    assert abs(imps[0].t_s[imps[0].i_contact] - tr.truth["t_contact_s"]) < 0.02
+
+
+def test_record_ending_while_moving_is_flagged_no_rest() -> None:
+    tr = synthesize(get_preset("frictional"), PROBE, 8.0, seed=1)
+    stop = tr.truth["t_stop_s"]
+    keep = tr.t_s < stop - 0.01
+    imps = detect_impacts(tr.t_s[keep], tr.accel_mps2[keep], DetectorConfig())
+    assert len(imps) == 1 and Flag.NO_REST in imps[0].flags
+
+
+def test_gaps_are_counted() -> None:
+    tr = synthesize(get_preset("cohesive"), PROBE, 8.0, seed=2)
+    i0 = int(np.searchsorted(tr.t_s, tr.truth["t_contact_s"] + 0.01))
+    t = np.delete(tr.t_s, np.s_[i0:i0 + 57])
+    a = np.delete(tr.accel_mps2, np.s_[i0:i0 + 57])
+    assert count_missing(t) == 57
+    imp = detect_impacts(t, a, DetectorConfig())[0]
+    assert imp.missing_samples == 57 and Flag.SAMPLES_MISSING in imp.flags
+
+
+def test_memory_is_bounded_while_idle() -> None:
+    det = ImpactDetector(DetectorConfig(pre_s=0.05))
+    rng = np.random.default_rng(0)
+    for k in range(200):  # 10 s of hanging at 20 kHz, in 50 ms blocks
+        t = (k * 1000 + np.arange(1000)) / 20000
+        assert det.push(t, 9.81 + 0.05 * rng.standard_normal(1000)) == []
+    held = sum(b[0].size for b in det._blocks)  # noqa: SLF001 - inspecting the bound itself
+    assert held <= 2 * 1000 + 0.05 * 20000
+
+
+def test_bad_samples_are_dropped_not_raised() -> None:
+    det = ImpactDetector(DetectorConfig())
+    t = np.arange(100) / 20000
+    a = np.full(100, 9.81)
+    a[10] = np.nan
+    assert det.push(t, a) == []
+    assert det.push(t, a) == []  # time going backwards: ignored
+
+
+def test_config_refuses_bad_values() -> None:
+    from onboard.errors import ConfigError
+    with pytest.raises(ConfigError, match="trigger_g"):
+        DetectorConfig(trigger_g=-1.0)

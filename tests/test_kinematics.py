@@ -1,0 +1,70 @@
+"""Bias removal, contact location, velocity and depth from a trace."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from onboard.analysis.kinematics import Descent, measure
+from onboard.detect import DetectorConfig, detect_impacts
+from onboard.impact import Flag
+from onboard.physics import Probe
+from sim_sitl.presets import get_preset
+from sim_sitl.sensor import SensorModel
+from sim_sitl.synth import synthesize
+
+PROBE = Probe(8.0, 0.051, 30.0, 0.4, 0.3, 0.5)
+
+
+def _measure(tr, g: float = 9.81):  # type: ignore[no-untyped-def]
+    imp = detect_impacts(tr.t_s, tr.accel_mps2, DetectorConfig(gravity_mps2=g))[0]
+    return imp, measure(imp, g, PROBE.cone_length_m)
+
+
+@pytest.mark.parametrize("preset", ["frictional", "cohesive", "gravel_fine", "mixed"])
+@pytest.mark.parametrize("v0", [3.0, 15.0])
+def test_velocity_depth_and_contact(preset: str, v0: float) -> None:
+    tr = synthesize(get_preset(preset), PROBE, v0, seed=5)
+    _, m = _measure(tr)
+    assert m.impact_velocity_mps == pytest.approx(v0, rel=0.005)
+    assert m.penetration_depth_m == pytest.approx(tr.truth["penetration_depth_m"], rel=0.02)
+    assert m.descent is Descent.FREE_FALL
+    # the onset fit locates contact within a fraction of a millisecond (the inversion refines it)
+    assert abs(m.t_contact_s - tr.truth["t_contact_s"]) < 1e-3
+
+
+def test_bias_is_removed() -> None:
+    sensor = dataclasses.replace(SensorModel(), bias_mps2=0.8)
+    tr = synthesize(get_preset("cohesive"), PROBE, 8.0, sensor=sensor, seed=6)
+    _, m = _measure(tr)
+    assert m.bias_mps2 == pytest.approx(0.8, abs=0.02)
+    assert m.impact_velocity_mps == pytest.approx(8.0, rel=0.003)
+
+
+def test_steady_descent() -> None:
+    tr = synthesize(get_preset("frictional"), PROBE, 4.0, descent="steady", seed=7)
+    _, m = _measure(tr)
+    assert m.descent is Descent.STEADY
+    assert m.impact_velocity_mps == pytest.approx(4.0, rel=0.005)
+    assert m.penetration_depth_m == pytest.approx(tr.truth["penetration_depth_m"], rel=0.02)
+
+
+def test_moon_gravity() -> None:
+    tr = synthesize(get_preset("frictional"), PROBE, 6.0, gravity_mps2=1.62, seed=8)
+    _, m = _measure(tr, g=1.62)
+    assert m.impact_velocity_mps == pytest.approx(6.0, rel=0.005)
+    assert m.penetration_depth_m == pytest.approx(tr.truth["penetration_depth_m"], rel=0.01)
+
+
+def test_rebound_is_flagged() -> None:
+    tr = synthesize(get_preset("cohesive"), PROBE, 8.0, seed=9, post_s=0.2)
+    a = tr.accel_mps2.copy()
+    # after the stop, a 20 ms kick up (specific force toward the tail well above g), then back to rest
+    i = int(np.searchsorted(tr.t_s, tr.truth["t_stop_s"] + 0.005))
+    a[i:i + 400] += 60.0
+    a[i + 400:i + 800] -= 60.0
+    imp = detect_impacts(tr.t_s, a, DetectorConfig())[0]
+    m = measure(imp, 9.81, PROBE.cone_length_m)
+    assert Flag.REBOUND in m.flags
