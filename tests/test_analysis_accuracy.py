@@ -11,7 +11,6 @@ from __future__ import annotations
 import functools
 
 import pytest
-
 from accuracy_set import Scores, make_cases, run_case, score
 
 N_TRACES = 100
