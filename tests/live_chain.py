@@ -1,0 +1,80 @@
+"""Test helper: the board, the service and a collecting ground station as real processes over
+loopback UDP (separate processes, free ports), run to their own clean exits."""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from onboard.cli.procs import Child, Ending, free_udp_ports
+
+HOST = "127.0.0.1"
+REPO = Path(__file__).resolve().parents[1]
+PROBE_TOML = REPO / "examples" / "probe_paper.toml"
+_EXIT_LINE = re.compile(r"exit: (\d+) samples, (\d+) lost, (\d+) frames dropped, (\d+) impacts, "
+                        r"(\d+) reports, (\d+) recordings")  # fmt: skip
+
+
+def read_jsonl(path: Path) -> list[dict[str, Any]]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+@dataclass
+class ChainRun:
+    """What one run left: the true drops, the reports the ground station logged, how each process
+    ended, the service's exit figures and output, the recordings and the board's sent samples."""
+
+    truths: list[dict[str, Any]]
+    reports: list[dict[str, Any]]
+    endings: list[Ending]
+    service_figures: dict[str, int]
+    service_log: str
+    recordings: list[Path]
+    sent_csv: Path
+
+
+def service_figures(log: str) -> dict[str, int]:
+    """The counters of the service's exit log line (empty if it has none)."""
+    m = _EXIT_LINE.search(log)
+    if m is None:
+        return {}
+    keys = ("samples", "lost", "frames_dropped", "impacts", "reports", "recordings")
+    return dict(zip(keys, map(int, m.groups()), strict=True))
+
+
+def run_chain(work: Path, schedule: str, n_drops: int, timeout_s: float = 40.0,
+              board_args: tuple[str, ...] = ()) -> ChainRun:  # fmt: skip
+    """Board with ``--schedule`` -> service -> ground station (``--count n_drops``); every child is
+    ended in the end, by itself if it can (the caller checks ``endings``)."""
+    logs, rec = work / "logs", work / "recordings"
+    logs.mkdir(parents=True, exist_ok=True)
+    probe_port, gcs_port = free_udp_ports(2)
+    truth_log, report_log, sent = work / "drops.jsonl", work / "reports.jsonl", work / "sent.csv"
+    life = f"{timeout_s:.0f}"
+    children: list[Child] = []
+    try:
+        children.append(Child("collector", [
+            "groundstation", "--listen", f"{HOST}:{gcs_port}", "--json", "--count", str(n_drops),
+            "--log", str(report_log), "--timeout", life, "--status-interval", "0"], logs))
+        service = Child("service", [
+            "onboard", "run", "--probe-bind", f"{HOST}:{probe_port}", "--gcs", f"{HOST}:{gcs_port}",
+            "--recordings", str(rec), "--exit-after-impacts", str(n_drops), "--duration", life],
+            logs)  # fmt: skip
+        children.append(service)
+        assert service.wait_for_text("service sys", 15.0), service.stderr()
+        children.append(Child("board", [
+            "sim_sitl", "hardware", "--target", f"{HOST}:{probe_port}", "--schedule", schedule,
+            "--truth-log", str(truth_log), "--record-csv", str(sent),
+            "--exit-after-drops", str(n_drops), "--duration", life, *board_args], logs))
+        endings = [c.finish(timeout_s) for c in (children[2], children[1], children[0])]
+    finally:
+        for c in children:
+            c.stop()
+    return ChainRun(read_jsonl(truth_log), read_jsonl(report_log), endings,
+                    service_figures(service.stderr()), service.stderr(),
+                    sorted(rec.glob("*.mcap")), sent)  # fmt: skip
