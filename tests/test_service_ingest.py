@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from onboard.service.ingest import SEQ_MOD, Ingest, IngestConfig
 from onboard.samples import SampleBatch
+from onboard.service.ingest import SEQ_MOD, Ingest, IngestConfig
 
 RATE = 10_000.0
 N = 100
