@@ -27,8 +27,8 @@ from scipy.optimize import minimize_scalar
 
 from onboard.analysis.fitdata import FitData
 from onboard.analysis.linsolve import LinearSolution, Tie, solve_bounded
-from onboard.physics.force import force_basis
-from onboard.physics.geometry import Constants, geometry
+from onboard.physics.force import force_basis, force_basis_slope
+from onboard.physics.geometry import Constants, geometry_sorted
 from onboard.physics.params import Probe
 from onboard.units import RHO_SOLID_KGM3
 
@@ -38,6 +38,7 @@ FloatArray = NDArray[np.float64]
 RHO_F_MAX_FRACTION = 0.72
 RHO_F_MIN_FRACTION = 0.2
 PHI_MAX_DEG = 50.0
+TAN_PHI_MAX = math.tan(math.radians(PHI_MAX_DEG))
 SIGMA_C_MAX_PA = 5e6
 BETA_MIN, BETA_MAX = 0.003, 0.6
 Z90_1D = 1.6449  # two-sided 90 % normal quantile
@@ -52,7 +53,6 @@ DCHI2_90 = 2.7055  # 90 % quantile of chi2 with 1 degree of freedom
 #: The fit may move the contact by up to this depth (the onset fit is good to a few um of depth at
 #: speed, ~0.2 mm at 3 m/s); the shift enters to first order, then exactly.
 SHIFT_MAX_M = 0.0015
-DZ_FD_M = 1e-6
 
 
 class StrengthLaw(StrEnum):
@@ -114,16 +114,24 @@ class _Problem:
         self.yy = float(self.y @ (self.w * self.y))
         self.a_tilde = data.a_smooth_mps2
         self.n_evals = 0
+        self._layouts: dict[tuple[StrengthLaw, bool], tuple[list[int], FloatArray, FloatArray]] = {}
 
     def basis(self, beta: float, a_tilde: FloatArray | None = None,
               k: Constants | None = None) -> FloatArray:
+        return self._basis(beta, a_tilde, k, False)[0]
+
+    def _basis(self, beta: float, a_tilde: FloatArray | None, k: Constants | None,
+               with_slope: bool) -> tuple[FloatArray, FloatArray | None]:
         d = self.data
         k = k if k is not None else Constants.of(self.probe, beta)
-        geom = geometry(d.depth_m, self.probe, beta, k)
-        at = self.a_tilde if a_tilde is None else a_tilde
+        geom, slope = geometry_sorted(d.depth_m, k, with_slope)
+        dvdt = self.g - (self.a_tilde if a_tilde is None else a_tilde)
         self.n_evals += 1
-        return force_basis(d.depth_m, d.v_mps, self.g - at, self.probe, beta, self.g, geom) / \
-            self.probe.mass_kg
+        mp = self.probe.mass_kg
+        b = force_basis(d.depth_m, d.v_mps, dvdt, self.probe, beta, self.g, geom) / mp
+        if slope is None:
+            return b, None
+        return b, force_basis_slope(d.depth_m, d.v_mps, dvdt, self.probe, self.g, geom, slope) / mp
 
     def shift_contact(self, c_m: float) -> None:
         """Move the contact c_m deeper along the measured path (the data's depth origin)."""
@@ -132,23 +140,16 @@ class _Problem:
 
     def normal(self, beta: float, with_shift: bool = False) -> _Normal:
         """Normal equations at beta; with the depth derivative of the basis for the contact shift."""
-        d = self.data
-        k = Constants.of(self.probe, beta)
-        b = self.basis(beta, k=k)
-        bz = None
-        if with_shift:
-            zp = d.depth_m + DZ_FD_M
-            geom = geometry(zp, self.probe, beta, k)
-            bz = (force_basis(zp, d.v_mps, self.g - self.a_tilde, self.probe, beta, self.g, geom)
-                  / self.probe.mass_kg - b) / DZ_FD_M
+        b, bz = self._basis(beta, None, None, with_shift)
         bw = b * self.w[:, None]
         return _Normal(b.T @ bw, bw.T @ self.y, b, bz)
 
-    def solve(self, beta: float, law: StrengthLaw, nrm: _Normal, exact: bool = True) -> BetaFit:
+    def solve(self, beta: float, law: StrengthLaw, nrm: _Normal, exact: bool = True,
+              with_cov: bool = False) -> BetaFit:
         """Linear solve at beta. If the normal equations carry dB/dz, solve once more with the contact
         shift c as a fourth unknown (model B x - c dB/dz x, the first-order effect of a depth offset c,
         bounded by SHIFT_MAX_M)."""
-        first = self._solve(beta, law, nrm.g, nrm.h, None, exact)
+        first = self._solve(beta, law, nrm.g, nrm.h, None, exact, with_cov and nrm.bz is None)
         if nrm.bz is None:
             return first
         u = nrm.bz @ first.x  # d(model)/dz at the first solution
@@ -159,37 +160,44 @@ class _Problem:
         g4[:3, 3] = g4[3, :3] = -gu
         g4[3, 3] = float(u @ uw)
         h4 = np.append(nrm.h, -float(uw @ self.y))
-        return self._solve(beta, law, g4, h4, first, exact)
+        return self._solve(beta, law, g4, h4, first, exact, with_cov)
+
+    def _layout(self, law: StrengthLaw, shift: bool) -> tuple[list[int], FloatArray, FloatArray]:
+        """Unknowns (indices into rho_f, sigma_c, X, c) and their bounds, cached per law."""
+        key = (law, shift)
+        if key not in self._layouts:
+            cols = list(law.columns) + ([3] if shift else [])
+            tan_max = math.tan(math.radians(PHI_MAX_DEG))
+            bound = {0: (RHO_F_MIN_FRACTION * RHO_SOLID_KGM3, RHO_F_MAX_FRACTION * RHO_SOLID_KGM3),
+                     1: (0.0, SIGMA_C_MAX_PA), 3: (-SHIFT_MAX_M, SHIFT_MAX_M),
+                     2: (0.0, math.inf) if self.rho0 is None else (0.0, self.rho0 * tan_max)}
+            idx = cols if self.rho0 is None else cols[1:]
+            self._layouts[key] = (idx, np.array([bound[c][0] for c in idx]),
+                                  np.array([bound[c][1] for c in idx]))
+        return self._layouts[key]
 
     def _solve(self, beta: float, law: StrengthLaw, g_full: FloatArray, h_full: FloatArray,
-               first: BetaFit | None, exact: bool) -> BetaFit:
-        shift = first is not None
-        cols = list(law.columns) + ([3] if shift else [])
-        tan_max = math.tan(math.radians(PHI_MAX_DEG))
-        bound = {1: (0.0, SIGMA_C_MAX_PA), 3: (-SHIFT_MAX_M, SHIFT_MAX_M)}
+               first: BetaFit | None, exact: bool, with_cov: bool) -> BetaFit:
+        idx, lo, hi = self._layout(law, first is not None)
+        g = g_full[idx][:, idx]
+        x = np.zeros(4)
         if self.rho0 is None:
-            idx = cols
-            g, h, yy = g_full[np.ix_(idx, idx)], h_full[idx], self.yy
-            bound[0] = (RHO_F_MIN_FRACTION * RHO_SOLID_KGM3, RHO_F_MAX_FRACTION * RHO_SOLID_KGM3)
-            bound[2] = (0.0, math.inf)
-            ties = (Tie(j=idx.index(2), i=0, ratio=tan_max * (1 - beta)),) if 2 in idx else ()
+            h, yy = h_full[idx], self.yy
+            ties = (Tie(j=idx.index(2), i=0, ratio=TAN_PHI_MAX * (1 - beta)),) if 2 in idx else ()
         else:
             rho_f = self.rho0 / (1.0 - beta)
-            idx = cols[1:]
-            g = g_full[np.ix_(idx, idx)]
             h = h_full[idx] - rho_f * g_full[idx, 0]
             yy = self.yy - 2 * rho_f * h_full[0] + rho_f * rho_f * g_full[0, 0]
-            bound[2] = (0.0, self.rho0 * tan_max)
             ties = ()
-        lo = np.array([bound[c][0] for c in idx])
-        hi = np.array([bound[c][1] for c in idx])
-        sol = solve_bounded(g, h, yy, lo, hi, ties, exact)
-        x = np.zeros(4)
-        if self.rho0 is not None:
             x[0] = rho_f
+        sol = solve_bounded(g, h, yy, lo, hi, ties, exact)
         x[idx] = sol.x
-        cov = _cov_full(sol, idx)
-        return BetaFit(beta, max(sol.chi2, 0.0), x[:3].copy(), cov[:3, :3].copy(), float(x[3]))
+        cov = _cov_full(sol, idx)[:3, :3].copy() if with_cov else _NO_COV
+        return BetaFit(beta, max(sol.chi2, 0.0), x[:3].copy(), cov, float(x[3]))
+
+
+_NO_COV = np.full((3, 3), np.nan)  # read-only placeholder where no covariance was asked for
+_NO_COV.setflags(write=False)
 
 
 def _cov_full(sol: LinearSolution, idx: list[int]) -> FloatArray:
@@ -234,9 +242,10 @@ def _refine(prob: _Problem, law: StrengthLaw, lo_beta: float, hi_beta: float, xa
         best = min(seen + ([best] if best else []), key=lambda f: f.chi2)
         lb = math.log(best.beta)
         width = hi - lo
-        if lb - lo < 2 * xatol and lo > math.log(BETA_MIN) + 1e-9:
+        edge = min(2 * xatol, 0.05 * width)
+        if lb - lo < edge and lo > math.log(BETA_MIN) + 1e-9:
             lo, hi = lo - width, lo + xatol
-        elif hi - lb < 2 * xatol and hi < math.log(BETA_MAX) - 1e-9:
+        elif hi - lb < edge and hi < math.log(BETA_MAX) - 1e-9:
             lo, hi = hi - xatol, hi + width
         else:
             break
@@ -286,20 +295,21 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     fits = _profile_search(prob, (law,), grid)[law]
     j = int(np.argmin([f.chi2 for f in fits]))
     keep: list[BetaFit] = []
-    best = _refine(prob, law, grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)], 0.03, keep)
+    best = _refine(prob, law, grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)], 0.03, [])
     # errors in variables: the model's own acceleration in the added-mass term from now on
     prob.a_tilde = prob.basis(best.beta) @ best.x
     # the contact, to first order in the depth offset, applied exactly to the data
     f4 = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True))
     prob.shift_contact(f4.shift_m)
-    # final search with the (residual) contact shift free at every beta
-    best = _refine(prob, law, best.beta * 0.9, best.beta / 0.9, 1e-3, keep, with_shift=True)
+    # the search proper, with the (residual) contact shift free at every beta
+    best = _refine(prob, law, best.beta * 0.9, best.beta / 0.9, 2e-3, keep, with_shift=True)
+    best = _vertex(prob, law, best, keep)
     prob.a_tilde = prob.basis(best.beta) @ best.x
     shift_total = f4.shift_m + best.shift_m
     n_par = len(law.columns) + (1 if rho0_kgm3 is None else 0)
-    best = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True))
+    best = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True), with_cov=True)
     s2, s2_eff, model = _sigma_eff2(prob, best, n_par)
-    profile = _interval_profile(prob, law, best, s2_eff)
+    profile = _interval_profile(prob, law, best, s2_eff, keep)
     intervals = _with_floor(_intervals(profile, s2_eff, rho0_kgm3), best, rho0_kgm3)
     rho_f = float(best.x[0])
     rho0 = rho0_kgm3 if rho0_kgm3 is not None else rho_f * (1 - best.beta)
@@ -346,26 +356,58 @@ def _with_floor(iv: dict[str, tuple[float, float]], best: BetaFit, rho0_given: f
     return out
 
 
-def _interval_profile(prob: _Problem, law: StrengthLaw, best: BetaFit, s2_eff: float
-                      ) -> list[BetaFit]:
-    """Fits (contact shift free) stepping out from the optimum on both sides of beta until the
-    profile leaves the 90 % range; the first point outside is kept for interpolation."""
-    # chi2 must be on the same footing (the same added-mass acceleration) as the steps below
-    centre = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True))
+def _vertex(prob: _Problem, law: StrengthLaw, best: BetaFit, keep: list[BetaFit]) -> BetaFit:
+    """One more evaluation at the vertex of the parabola through the three lowest points: Brent's
+    tolerance is coarser than a sharp profile, whose 90 % range is measured from the minimum."""
+    pts = sorted(keep, key=lambda f: f.chi2)[:3]
+    if len(pts) < 3:
+        return best
+    x = np.array([math.log(f.beta) for f in pts])
+    y = np.array([f.chi2 for f in pts])
+    if np.ptp(x) <= 0:
+        return best
+    a, b, _ = np.polyfit(x, y, 2)
+    if a <= 0:
+        return best
+    lb = -b / (2 * a)
+    if not min(x) - 1e-9 <= lb <= max(x) + 1e-9:
+        return best
+    f = prob.solve(math.exp(lb), law, prob.normal(math.exp(lb), with_shift=True))
+    keep.append(f)
+    return f if f.chi2 < best.chi2 else best
+
+
+def _interval_profile(prob: _Problem, law: StrengthLaw, best: BetaFit, s2_eff: float,
+                      searched: list[BetaFit]) -> list[BetaFit]:
+    """Fits (contact shift free) on both sides of the optimum until the profile leaves the 90 %
+    range; the first point outside is kept for interpolation. The first step on each side is where
+    a parabola through the search's own evaluations puts the crossing."""
+    centre = best  # solved with the final added-mass acceleration, like every step below
     thr = centre.chi2 + DCHI2_90 * s2_eff
+    lb0 = math.log(best.beta)
+    near = sorted(searched, key=lambda f: abs(math.log(f.beta) - lb0))[:5]
+    step = 0.02
+    if len(near) >= 3:
+        x = np.array([math.log(f.beta) - lb0 for f in near])
+        y = np.array([f.chi2 for f in near])
+        if np.ptp(x) > 0:
+            curv = float(np.polyfit(x, y, 2)[0])
+            if curv > 0:
+                # a third of the way to the predicted crossing, then doubling: the parabola
+                # is a guide, the profile itself decides
+                step = min(max(math.sqrt(DCHI2_90 * s2_eff / curv) / 3.0, 0.002), 0.2)
     pts = [centre]
     for direction in (-1.0, 1.0):
-        step, lb = 0.004, math.log(best.beta)
+        d = step
         for _ in range(9):
-            lb += direction * step
-            beta = math.exp(lb)
+            beta = math.exp(lb0 + direction * d)
             if not BETA_MIN <= beta <= BETA_MAX:
                 break
-            f = prob.solve(beta, law, prob.normal(beta, with_shift=True))
+            f = prob.solve(beta, law, prob.normal(beta, with_shift=True), with_cov=True)
             pts.append(f)
             if f.chi2 > thr:
                 break
-            step *= 2.0
+            d *= 2.0
     return sorted(pts, key=lambda f: f.beta)
 
 
@@ -379,7 +421,10 @@ def _intervals(profile: list[BetaFit], s2_eff: float, rho0_given: float | None
     for f1, f2 in zip(profile, profile[1:], strict=False):
         if (f1.chi2 <= thr) != (f2.chi2 <= thr):
             a_in, a_out = (f1, f2) if f1.chi2 <= thr else (f2, f1)
-            w = (thr - a_in.chi2) / (a_out.chi2 - a_in.chi2)
+            # near the optimum chi2 is a parabola in log beta: interpolate its square root
+            c0 = centre.chi2
+            r_in, r_out = (math.sqrt(max(a.chi2 - c0, 0.0)) for a in (a_in, a_out))
+            w = (math.sqrt(thr - c0) - r_in) / (r_out - r_in) if r_out > r_in else 1.0
             lb = math.log(a_in.beta) + w * (math.log(a_out.beta) - math.log(a_in.beta))
             x = a_in.x + w * (a_out.x - a_in.x)
             inside.append(BetaFit(math.exp(lb), thr, x, a_in.cov_unit, a_in.shift_m))

@@ -73,29 +73,55 @@ class Constants:
         v3 = (math.pi / 3.0) * (lc * (rmax * rmax + rmax * rp) + z3_depth * (rp * rp + rmax * rp))
         a3 = math.pi * rmax * math.sqrt(rmax * rmax + z_c * z_c)
         f3 = math.pi * rp * rp * (1.0 / beta - 1.0)
-        base = cls(s, c, t, q, beta, rp, lc, lp, lc, lc / (c * c), lc + lp, k, b1, v3, a3, f3,
-                   0.0, (0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
-        # A2, A3 and A5 + A6 are exact polynomials in Z (all the points move linearly with Z): take
-        # their coefficients from the printed closed forms once per beta, so that the hot path is a
-        # few multiply-adds per sample. tests/test_physics_geometry.py checks them against A1-A8.
-        a1c = a2_strength_area(lc, base) / (lc * lc)
-        h = (base.z23 - lc) / 3.0
-        y = [a3_volume(lc + i * h, base) for i in range(4)]
-        f = [a5_flux(lc + i * h, base) + a6_flux_left_behind(lc + i * h, base) for i in range(3)]
-        return cls(s, c, t, q, beta, rp, lc, lp, lc, base.z23, lc + lp, k, b1, v3, a3, f3, a1c,
-                   _cubic_through(y, h), _quadratic_through(f, h))
+        # A2, A3 and A5 + A6 are exact polynomials in Z (all the points move linearly with Z): build
+        # their coefficients once per beta, so that the hot path is a few multiply-adds per sample.
+        # tests/test_physics_geometry.py checks them against the printed closed forms A1-A8.
+        ar, a3z, a4z = s * c / q, 1.0 - s * s / q, s * s / q  # r_beta, Z3, Z4 per unit Z
+        a1c = math.pi * ar * math.hypot(ar, a3z) + math.pi * (t + ar) * math.hypot(t - ar, a4z)
+        v2c, f2c = _stage2_polynomials(rp, lc, q, k, ar, a3z)
+        return cls(s, c, t, q, beta, rp, lc, lp, lc, lc / (c * c), lc + lp, k, b1, v3, a3, f3, a1c,
+                   v2c, f2c)
 
 
-def _cubic_through(y: list[float], h: float) -> tuple[float, float, float, float]:
-    """Coefficients (c3, c2, c1, c0) in u of the cubic through (i h, y_i), i = 0..3 (Newton form)."""
-    d1, d2, d3 = y[1] - y[0], y[2] - 2 * y[1] + y[0], y[3] - 3 * y[2] + 3 * y[1] - y[0]
-    return (d3 / 6 / h**3, (d2 / 2 - d3 / 2) / h**2, (d1 - d2 / 2 + d3 / 3) / h, y[0])
+Poly = list[float]  # coefficients in ascending powers of u = Z - Lc
 
 
-def _quadratic_through(y: list[float], h: float) -> tuple[float, float, float]:
-    """Coefficients (c2, c1, c0) in u of the parabola through (i h, y_i), i = 0..2."""
-    d1, d2 = y[1] - y[0], y[2] - 2 * y[1] + y[0]
-    return (d2 / 2 / h**2, (d1 - d2 / 2) / h, y[0])
+def _pmul(a: Poly, b: Poly) -> Poly:
+    out = [0.0] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i + j] += x * y
+    return out
+
+
+def _padd(*ps: Poly) -> Poly:
+    out = [0.0] * max(len(p) for p in ps)
+    for p in ps:
+        for i, x in enumerate(p):
+            out[i] += x
+    return out
+
+
+def _stage2_polynomials(rp: float, lc: float, q: float, k: float, ar: float, a3z: float
+                        ) -> tuple[tuple[float, float, float, float], tuple[float, float, float]]:
+    """V_BCDG2 (A3) as a cubic and F_BCDG2 + F_DFG2 (A5 + A6) as a quadratic in u = Z - Lc, from the
+    points of A3 (each linear in Z): r_beta, Z3 (rim C), r_beta1, Z1 (point D), L_HI."""
+    r_b, z3 = [ar * lc, ar], [a3z * lc, a3z]
+    r_b1, z1, l_hi = [rp, k], [lc, 1.0 - 1.0 / q], [0.0, (1.0 - q) / q]
+    p3 = math.pi / 3.0
+    cone = _pmul(z3, _pmul(r_b, r_b))
+    frustum = _pmul(_padd(z1, [-x for x in z3]),
+                    _padd(_pmul(r_b, r_b), _pmul(r_b1, r_b1), _pmul(r_b, r_b1)))
+    ring = _pmul(l_hi, _padd([rp * rp], _pmul(r_b1, r_b1), _pmul([rp], r_b1)))
+    vol = [p3 * x for x in _padd(cone, frustum, ring, [-lc * rp * rp])]
+    dfg = _padd([p3 * x for x in _pmul([0.0, 1.0], _padd([rp * rp], _pmul([rp], r_b1),
+                                                          _pmul(r_b1, r_b1)))],
+                [0.0, -math.pi * rp * rp])
+    total = _padd(vol, dfg)
+    flux = [i * total[i] for i in range(1, len(total))]  # d/du = d/dZ
+    vol += [0.0] * (4 - len(vol))
+    flux += [0.0] * (3 - len(flux))
+    return (vol[3], vol[2], vol[1], vol[0]), (flux[2], flux[1], flux[0])
 
 
 @dataclass(frozen=True, slots=True)
@@ -217,6 +243,55 @@ def geometry(z_m: ArrayLike, probe: Probe, beta: float, k: Constants | None = No
         vol[before] = flux[before] = area[before] = 0.0
     aft = (2.0 * math.pi * k.rp) * np.clip(u, 0.0, k.lp)
     return Geometry(stage, vol, flux, area, aft)
+
+
+@dataclass(frozen=True, slots=True)
+class GeometrySlope:
+    """d/dZ of the geometry arrays (m^2, m, m, m)."""
+
+    volume_m2: FloatArray
+    flux_m: FloatArray
+    strength_area_m: FloatArray
+    aft_area_m: FloatArray
+
+
+def geometry_sorted(z: FloatArray, k: Constants, with_slope: bool = False
+                    ) -> tuple[Geometry, GeometrySlope | None]:
+    """:func:`geometry` for depths in increasing order (the inversion's data), by stage slices
+    instead of masks; optionally with the depth derivatives (for the contact-shift term)."""
+    i1, i2, i3 = (int(i) for i in np.searchsorted(z, (0.0, k.z12, k.z23), side="right"))
+    n = z.size
+    vol, flux, area = np.zeros(n), np.zeros(n), np.zeros(n)
+    z1 = z[i1:i2]
+    zz1 = z1 * z1
+    vol[i1:i2] = k.b1 * zz1 * z1
+    flux[i1:i2] = 3.0 * k.b1 * zz1
+    area[i1:i2] = k.a1c * zz1
+    u2 = z[i2:i3] - k.lc
+    c3, c2, c1, c0 = k.v2c
+    f2, f1, f0 = k.f2c
+    vol[i2:i3] = ((c3 * u2 + c2) * u2 + c1) * u2 + c0
+    flux[i2:i3] = (f2 * u2 + f1) * u2 + f0
+    area[i2:i3] = a4_strength_area(z[i2:i3], k)
+    vol[i3:], flux[i3:], area[i3:] = k.v3, k.f3, k.a3
+    u = z - k.lc
+    aft = (2.0 * math.pi * k.rp) * np.clip(u, 0.0, k.lp)
+    stage = np.zeros(n, dtype=np.int8)
+    stage[i1:i2], stage[i2:i3] = 1, 2
+    stage[i3:] = np.where(u[i3:] <= k.lp, 3, 4)
+    geom = Geometry(stage, vol, flux, area, aft)
+    if not with_slope:
+        return geom, None
+    dv, df, da = np.zeros(n), np.zeros(n), np.zeros(n)
+    dv[i1:i2] = 3.0 * k.b1 * zz1
+    df[i1:i2] = 6.0 * k.b1 * z1
+    da[i1:i2] = 2.0 * k.a1c * z1
+    dv[i2:i3] = (3.0 * c3 * u2 + 2.0 * c2) * u2 + c1
+    df[i2:i3] = 2.0 * f2 * u2 + f1
+    h = 1e-7  # A4 is not a polynomial: a central difference on the stage-2 slice only
+    da[i2:i3] = (a4_strength_area(z[i2:i3] + h, k) - a4_strength_area(z[i2:i3] - h, k)) / (2 * h)
+    daft = np.where((u > 0.0) & (u < k.lp), 2.0 * math.pi * k.rp, 0.0)
+    return geom, GeometrySlope(dv, df, da, daft)
 
 
 def geometry_at(z: float, k: Constants) -> tuple[float, float, float, float]:

@@ -1,0 +1,112 @@
+"""Speed and accuracy of the fast inversion against a straightforward output-error fit.
+
+Both fit the same synthetic 20 kHz traces of ~0.1 s impacts (the paper's probe in sand and clay at
+12-16 m/s), on one core. The baseline is scipy.optimize.least_squares around the forward simulation
+(onboard.physics.simulate) on the measured kinematics' time grid, started from a generic soil.
+
+    .venv/bin/python bench/bench_inversion.py [--traces 12] [--baseline-traces 4]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+from scipy.optimize import least_squares  # noqa: E402
+
+from onboard.analysis.fitdata import prepare  # noqa: E402
+from onboard.analysis.inversion import StrengthLaw, invert  # noqa: E402
+from onboard.analysis.kinematics import measure  # noqa: E402
+from onboard.detect import DetectorConfig, detect_impacts  # noqa: E402
+from onboard.physics import Probe, Soil, simulate  # noqa: E402
+from sim_sitl.synth import synthesize  # noqa: E402
+
+PROBE = Probe(8.0, 0.051, 30.0, 0.4, 0.3, 0.5)
+
+
+def traces(n: int) -> list[tuple[Soil, StrengthLaw, float, object]]:
+    rng = np.random.default_rng(5)
+    out = []
+    for i in range(n):
+        if i % 2 == 0:
+            soil = Soil(rng.uniform(1600, 1750), rng.uniform(0.015, 0.04), 0.0, rng.uniform(35, 45))
+            law = StrengthLaw.FRICTIONAL
+        else:
+            soil = Soil(rng.uniform(1650, 1800), rng.uniform(0.015, 0.04), rng.uniform(20e3, 40e3), 0.0)
+            law = StrengthLaw.COHESIVE
+        v0 = rng.uniform(12, 16)
+        out.append((soil, law, v0, synthesize(soil, PROBE, v0, seed=100 + i)))
+    return out
+
+
+def output_error_fit(data, law: StrengthLaw, v0: float, g: float) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """least_squares on (log beta, rho_f, strength) with a forward simulation per evaluation."""
+    t, a = data.t_s, data.accel_mps2
+
+    def soil_of(p: np.ndarray) -> Soil:
+        beta, rho_f, s = math.exp(p[0]), p[1], p[2]
+        rho0 = rho_f * (1 - beta)
+        if law is StrengthLaw.FRICTIONAL:
+            return Soil(rho0, beta, 0.0, min(max(s, 0.0), 60.0))
+        return Soil(rho0, beta, max(s, 0.0) * 1e3, 0.0)
+
+    def resid(p: np.ndarray) -> np.ndarray:
+        r = simulate(PROBE, soil_of(p), v0, g, weight=True, dt_out_s=2e-5, rtol=1e-7)
+        model = np.interp(t, r.t_s, r.specific_force_mps2, right=g)
+        return (model - a) * np.sqrt(data.weight)
+
+    p0 = np.array([math.log(0.05), 1700.0, 35.0 if law is StrengthLaw.FRICTIONAL else 30.0])
+    lo = [math.log(0.003), 600.0, 0.0]
+    hi = [math.log(0.6), 1915.0, 60.0 if law is StrengthLaw.FRICTIONAL else 5000.0]
+    sol = least_squares(resid, p0, bounds=(lo, hi), x_scale=[0.3, 100.0, 5.0], max_nfev=300)
+    s = soil_of(sol.x)
+    return s.beta, s.rho_f_kgm3
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--traces", type=int, default=12)
+    ap.add_argument("--baseline-traces", type=int, default=4)
+    args = ap.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    fast_t, fast_err, base_t, base_err, n_samples, dur = [], [], [], [], [], []
+    for i, (soil, law, v0, tr) in enumerate(traces(args.traces)):
+        imp = detect_impacts(tr.t_s, tr.accel_mps2, DetectorConfig())[0]
+        m = measure(imp, 9.81, PROBE.cone_length_m)
+        data = prepare(m.kinematics, PROBE, m.kinematics.accel_mps2)
+        n_samples.append(m.kinematics.t_s.size)
+        dur.append(m.duration_s)
+        invert(data, PROBE, 9.81, law)  # warm-up
+        reps = []
+        for _ in range(7):
+            t0 = time.perf_counter()
+            res = invert(data, PROBE, 9.81, law)
+            reps.append(time.perf_counter() - t0)
+        fast_t.append(statistics.median(reps))
+        fast_err.append(abs(res.rho_f_kgm3 / soil.rho_f_kgm3 - 1))
+        if i < args.baseline_traces:
+            t0 = time.perf_counter()
+            _, rho_f = output_error_fit(data, law, m.impact_velocity_mps, 9.81)
+            base_t.append(time.perf_counter() - t0)
+            base_err.append(abs(rho_f / soil.rho_f_kgm3 - 1))
+    print(f"{len(fast_t)} traces at 20 kHz, impacts {min(dur) * 1e3:.0f}-{max(dur) * 1e3:.0f} ms, "
+          f"{min(n_samples)}-{max(n_samples)} samples each, one core")
+    print(f"fast inversion:    median {statistics.median(fast_t) * 1e3:.2f} ms "
+          f"(max {max(fast_t) * 1e3:.2f} ms), median rho_f error {100 * statistics.median(fast_err):.2f} %")
+    if base_t:
+        print(f"output-error fit:  median {statistics.median(base_t) * 1e3:.0f} ms on {len(base_t)} "
+              f"traces, median rho_f error {100 * statistics.median(base_err):.2f} %")
+        sub = fast_t[: len(base_t)]
+        print(f"speed-up on the same traces: x{statistics.median(base_t) / statistics.median(sub):.0f}")
+
+
+if __name__ == "__main__":
+    main()
