@@ -78,7 +78,7 @@ def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     fast_t, fast_err, base_t, base_err, n_samples, dur = [], [], [], [], [], []
-    for i, (soil, law, v0, tr) in enumerate(traces(args.traces)):
+    for i, (soil, law, _v0, tr) in enumerate(traces(args.traces)):
         imp = detect_impacts(tr.t_s, tr.accel_mps2, DetectorConfig())[0]
         m = measure(imp, 9.81, PROBE.cone_length_m)
         data = prepare(m.kinematics, PROBE, m.kinematics.accel_mps2)
