@@ -38,6 +38,8 @@ _MAX_DRAIN = 512  # datagrams read from one link per step before looking at the 
 _SEV = {"info": int(dialect.MAV_SEVERITY_INFO), "warning": int(dialect.MAV_SEVERITY_WARNING),
         "error": int(dialect.MAV_SEVERITY_ERROR)}  # fmt: skip
 _REFUSED_TEXT_PERIOD_S = 5.0
+_CODEC_DROPS = ("bad_prefix", "bad_crc", "bad_length", "bad_flags", "bad_payload", "bad_signature",
+                "unsigned", "truncated", "bad_other")  # fmt: skip
 DIALECT_VERSION = (f"soilprobe crc {dialect.MAVLink_soilprobe_sample_batch_message.crc_extra}/"
                    f"{dialect.MAVLink_soilprobe_soil_report_message.crc_extra}")
 
@@ -95,6 +97,14 @@ class ServiceLoop:
         self._guarded("results", self._handle_results)
         self._guarded("heartbeat", lambda: self.links.to_gcs(
             [heartbeat_msg(self.links.gcs_codec, state=int(dialect.MAV_STATE_POWEROFF))]))
+        log.info("dropped by reason: %s; refused %d unsigned or badly signed frames",
+                 self.drop_summary(), self.stats.refused_unsigned)
+
+    def drop_summary(self) -> str:
+        """``reason=count`` for every probe frame or batch dropped so far ("none" if none)."""
+        st, pc = self.current_stats(), self.links.probe_codec.stats
+        bad = {k: pc[k] for k in _CODEC_DROPS if pc[k]}
+        return ", ".join(f"{k}={n}" for k, n in {**bad, **st.dropped_by_reason}.items()) or "none"
 
     # -- one iteration ---------------------------------------------------------------------------
 
@@ -322,12 +332,12 @@ class ServiceLoop:
         """The counters, brought up to date with the ingest's and the probe codec's."""
         ist, st = self.stream.ingest.stats, self.stats
         pc = self.links.probe_codec.stats
-        bad = sum(pc[k] for k in ("bad_prefix", "bad_crc", "bad_length", "bad_flags", "bad_payload",
-                                  "bad_signature", "truncated", "bad_other"))
+        bad = sum(pc[k] for k in _CODEC_DROPS if k != "unsigned")
         if not self.links.shared:  # shared: unsigned frames are the GCS side's refusals
             bad += pc["unsigned"]
         st.batches, st.samples, st.samples_lost = ist.batches, ist.samples, ist.samples_lost
-        st.frames_dropped = bad + ist.dropped_total + self.stream.dropped.get("invalid_batch", 0)
+        sd = self.stream.dropped
+        st.frames_dropped = bad + ist.dropped_total + sd.get("invalid_batch", 0) + sd.get("other_system", 0)
         st.dropped_by_reason = {k: n for k, n in {**ist.dropped, **self.stream.dropped}.items() if n}
         return st
 

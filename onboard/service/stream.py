@@ -2,7 +2,9 @@
 
 No sockets, no clock: the receive time ``now`` (service clock, s) comes with each call. The first
 kind of sample message seen (batches or HIGHRES_IMU) is the source unless one is configured; the
-other kind is then dropped and counted.
+other kind is then dropped and counted. Likewise the first MAVLink system id that sends samples is
+the probe's: samples from any other system are dropped and counted (``other_system``), so a second
+sender can never splice its samples into the probe's stream.
 """
 
 from __future__ import annotations
@@ -54,6 +56,7 @@ class SampleStream:
         self.ring: deque[SampleBatch] = deque(maxlen=RING_BATCHES)
         self.dropped: dict[str, int] = {}
         self.source: str | None = None if source == "auto" else source
+        self.system_id: int | None = None  # the probe's MAVLink system id, from its first sample
         self._since: float | None = None
         self._detector_stale = False
         self._last_t = -np.inf
@@ -65,7 +68,7 @@ class SampleStream:
 
     def on_batch(self, msg: Any, now: float) -> list[ClosedImpact]:
         """A SOILPROBE_SAMPLE_BATCH (other sensors' and invalid ones are dropped and counted)."""
-        if not self._take("batch"):
+        if not self._take("batch") or not self._from_probe(msg):
             return []
         if int(msg.sensor_id) != self.sensor_id:
             self._drop("other_sensor")
@@ -79,7 +82,7 @@ class SampleStream:
 
     def on_imu(self, msg: Any, now: float) -> list[ClosedImpact]:
         """A HIGHRES_IMU (one sample of the configured axis and instance)."""
-        if not self._take("highres_imu"):
+        if not self._take("highres_imu") or not self._from_probe(msg):
             return []
         released: list[SampleBatch] = []
         for b in self.imu.push(msg, now):
@@ -105,6 +108,16 @@ class SampleStream:
             log.info("sample source: %s", source)
         if self.source != source:
             self._drop(f"not_{self.source}")
+            return False
+        return True
+
+    def _from_probe(self, msg: Any) -> bool:
+        sysid = int(msg.get_srcSystem())
+        if self.system_id is None:
+            self.system_id = sysid
+            log.info("probe system id: %d", sysid)
+        if sysid != self.system_id:
+            self._drop("other_system")
             return False
         return True
 
