@@ -12,6 +12,7 @@ a key set, unsigned and wrongly signed frames are rejected and counted (``unsign
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import struct
 import time
@@ -84,6 +85,8 @@ class MavCodec:
         self._wall_clock = wall_clock
         self._last_seq: dict[tuple[int, int], int] = {}
         self._statustext_id = 0
+        self._stock_check = self.mav.check_signature
+        self.mav.check_signature = self._check_signature  # type: ignore[method-assign,assignment]
         if signing_key is not None:
             self.configure_signing(
                 signing_key, link_id=link_id, sign_outgoing=sign_outgoing,
@@ -128,6 +131,20 @@ class MavCodec:
                 return ok
 
             s.allow_unsigned_callback = accept
+
+    def _check_signature(self, msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+        """pymavlink's check, but the signature is verified before the frame's timestamp is taken:
+        pymavlink records the timestamp first, so one forged frame stamped in the future would make
+        every real frame of that sender look replayed."""
+        key = self.mav.signing.secret_key
+        if key is None:
+            return False
+        h = hashlib.sha256()
+        h.update(key)
+        h.update(msgbuf[:-6])
+        if h.digest()[:6] != bytes(msgbuf[-6:]):
+            return False
+        return bool(self._stock_check(msgbuf, src_system, src_component))
 
     def disable_signing(self) -> None:
         """Neither sign nor check signatures any more (counters are kept)."""
