@@ -1,7 +1,7 @@
 """Speed and accuracy of the fast inversion against a straightforward output-error fit.
 
-Both fit the same synthetic 20 kHz traces of ~0.1 s impacts (the paper's probe in sand and clay at
-12-16 m/s), on one core. The baseline is scipy.optimize.least_squares around the forward simulation
+Both fit the same synthetic 20 kHz traces of 0.08-0.12 s impacts (the paper's probe in sand and
+clay at 10-16 m/s), on one core. The baseline is scipy.optimize.least_squares around the forward simulation
 (onboard.physics.simulate) on the measured kinematics' time grid, started from a generic soil.
 
     .venv/bin/python bench/bench_inversion.py [--traces 12] [--baseline-traces 4]
@@ -32,17 +32,21 @@ PROBE = Probe(8.0, 0.051, 30.0, 0.4, 0.3, 0.5)
 
 
 def traces(n: int) -> list[tuple[Soil, StrengthLaw, float, object]]:
+    """n traces whose penetration lasts 0.08-0.12 s (the issue's "0.1 s impact"), alternately
+    frictional and cohesive."""
     rng = np.random.default_rng(5)
-    out = []
-    for i in range(n):
-        if i % 2 == 0:
-            soil = Soil(rng.uniform(1600, 1750), rng.uniform(0.015, 0.04), 0.0, rng.uniform(35, 45))
+    out: list[tuple[Soil, StrengthLaw, float, object]] = []
+    while len(out) < n:
+        if len(out) % 2 == 0:
+            soil = Soil(rng.uniform(1650, 1750), rng.uniform(0.014, 0.03), 0.0, rng.uniform(38, 46))
             law = StrengthLaw.FRICTIONAL
         else:
-            soil = Soil(rng.uniform(1650, 1800), rng.uniform(0.015, 0.04), rng.uniform(20e3, 40e3), 0.0)
+            soil = Soil(rng.uniform(1650, 1800), rng.uniform(0.015, 0.04), rng.uniform(5e3, 15e3), 0.0)
             law = StrengthLaw.COHESIVE
-        v0 = rng.uniform(12, 16)
-        out.append((soil, law, v0, synthesize(soil, PROBE, v0, seed=100 + i)))
+        v0 = rng.uniform(10, 16)
+        tr = synthesize(soil, PROBE, v0, seed=100 + len(out))
+        if 0.08 <= tr.truth["duration_s"] <= 0.12:
+            out.append((soil, law, v0, tr))
     return out
 
 

@@ -15,7 +15,7 @@ from onboard.physics.params import Probe
 FloatArray = NDArray[np.float64]
 
 #: Cap on the number of fit points after the cone is buried (block averages beyond it).
-MAX_SMOOTH_POINTS = 400
+MAX_SMOOTH_POINTS = 250
 
 
 @dataclass(frozen=True, slots=True)

@@ -149,10 +149,23 @@ class _Problem:
         """Linear solve at beta. If the normal equations carry dB/dz, solve once more with the contact
         shift c as a fourth unknown (model B x - c dB/dz x, the first-order effect of a depth offset c,
         bounded by SHIFT_MAX_M)."""
-        first = self._solve(beta, law, nrm.g, nrm.h, None, exact, with_cov and nrm.bz is None)
         if nrm.bz is None:
-            return first
-        u = nrm.bz @ first.x  # d(model)/dz at the first solution
+            return self._solve(beta, law, nrm.g, nrm.h, None, exact, with_cov)
+        # d(model)/dz at the linear solution without the shift (unbounded: it only sets the direction
+        # in which a depth offset moves the model)
+        idx, _, _ = self._layout(law, False)
+        x0 = np.zeros(3)
+        if self.rho0 is not None:
+            x0[0] = self.rho0 / (1.0 - beta)
+            hh = nrm.h[idx] - x0[0] * nrm.g[idx, 0]
+        else:
+            hh = nrm.h[idx]
+        try:
+            x0[idx] = np.linalg.solve(nrm.g[idx][:, idx], hh)
+        except np.linalg.LinAlgError:
+            x0[idx] = self._solve(beta, law, nrm.g, nrm.h, None, exact, False).x[idx]
+        first = BetaFit(beta, math.nan, x0, _NO_COV)
+        u = nrm.bz @ first.x
         uw = u * self.w
         gu = nrm.b.T @ uw
         g4 = np.zeros((4, 4))
@@ -291,7 +304,7 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     if data.t_s.size < n_min:
         return InversionResult(False, f"too few samples in the penetration ({data.t_s.size})", law)
     prob = _Problem(data, probe, gravity_mps2, rho0_kgm3)
-    grid = np.geomspace(BETA_MIN, BETA_MAX, 10)
+    grid = np.geomspace(BETA_MIN, BETA_MAX, 8)
     fits = _profile_search(prob, (law,), grid)[law]
     j = int(np.argmin([f.chi2 for f in fits]))
     keep: list[BetaFit] = []

@@ -72,10 +72,10 @@ def solve_bounded(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: F
         xu: FloatArray | None = np.asarray(np.linalg.solve(g, h), dtype=np.float64)
     except np.linalg.LinAlgError:
         xu = None
-    if xu is not None and np.all(xu >= lo) and np.all(xu <= hi) and all(
+    if xu is not None and bool((xu >= lo).all()) and bool((xu <= hi).all()) and all(
             xu[tc.j] <= tc.ratio * xu[tc.i] for tc in ties):
-        return LinearSolution(xu, float(yy - 2 * xu @ h + xu @ g @ xu), tuple(range(n)),
-                              np.eye(n), g)
+        # at the unconstrained minimum G x = h, so chi2 = yy - x.h
+        return LinearSolution(xu, float(yy - xu @ h), tuple(range(n)), _eye_np(n), g)
     if not exact:
         xc = np.clip(np.zeros(n) if xu is None else xu, lo, hi)
         for tc in ties:
@@ -168,6 +168,19 @@ def solve_bounded(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: F
         return _result(fallback[1], fallback[0], fallback[2], fallback[3], fallback[4])
     x = [min(max(0.0, lol[k]), hil[k]) for k in range(n)]
     return _result(x, chi2_of(x), (), [[] for _ in range(n)], [])
+
+
+def _frozen_eye(n: int) -> FloatArray:
+    m = np.eye(n)
+    m.setflags(write=False)
+    return m
+
+
+_EYES = tuple(_frozen_eye(n) for n in range(6))  # read-only identities, reused by the fast path
+
+
+def _eye_np(n: int) -> FloatArray:
+    return _EYES[n] if n < len(_EYES) else np.eye(n)
 
 
 def _eye(n: int) -> Matrix:
