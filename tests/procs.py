@@ -83,7 +83,20 @@ class Gcs:
         return [h.msg for h in self.heard if h.t_s >= since_s and h.msg.get_type() == kind]
 
     def texts(self, since_s: float = 0.0) -> list[str]:
-        return [m.text for m in self.of("STATUSTEXT", since_s)]
+        """STATUSTEXTs heard, the chunks of a long one (same ``id``) joined in order."""
+        out: list[str] = []
+        chunks: dict[int, list[tuple[int, str]]] = {}
+        for m in self.of("STATUSTEXT", since_s):
+            tid = int(getattr(m, "id", 0))
+            if tid == 0:
+                out.append(m.text)
+                continue
+            if tid not in chunks:
+                chunks[tid] = []
+                out.append(f"\0{tid}")  # placeholder, keeps the order of first arrival
+            chunks[tid].append((int(m.chunk_seq), m.text))
+        return ["".join(t for _, t in sorted(chunks[int(x[1:])])) if x.startswith("\0") else x
+                for x in out]  # fmt: skip
 
     def close(self) -> None:
         self.sock.close()
