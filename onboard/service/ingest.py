@@ -29,13 +29,16 @@ DROP_REASONS = ("duplicate", "late", "bad_rate", "bad_scale", "time_backwards")
 @dataclass(frozen=True, slots=True)
 class IngestConfig:
     """``window`` batches held to reorder, at most ``max_hold_s`` (receiver clock, s) before a
-    missing batch is declared lost; plausible ``rate_hz`` and ``|scale_mps2|`` ranges."""
+    missing batch is declared lost; plausible ``rate_hz`` and ``|scale_mps2|`` (m/s^2 per count)
+    ranges."""
 
     window: int = 8
     max_hold_s: float = 0.05
     min_rate_hz: float = 10.0
     max_rate_hz: float = 200_000.0
     max_abs_scale_mps2: float = 10.0
+    #: No accelerometer resolves 10 nano-g; a smaller LSB is a corrupt or forged frame.
+    min_abs_scale_mps2: float = 1e-7
 
     def __post_init__(self) -> None:
         if not 1 <= self.window <= 1024:
@@ -87,7 +90,7 @@ class Ingest:
         if not (math.isfinite(batch.rate_hz) and cfg.min_rate_hz <= batch.rate_hz <= cfg.max_rate_hz):
             return self._drop("bad_rate")
         s = batch.scale_mps2
-        if not (math.isfinite(s) and 0 < abs(s) <= cfg.max_abs_scale_mps2):
+        if not (math.isfinite(s) and cfg.min_abs_scale_mps2 <= abs(s) <= cfg.max_abs_scale_mps2):
             return self._drop("bad_scale")
         seq = batch.seq % SEQ_MOD
         if resync:
