@@ -231,7 +231,7 @@ def _profile_search(prob: _Problem, laws: tuple[StrengthLaw, ...], grid: FloatAr
     for beta in grid:
         gh = prob.normal(float(beta))
         for law in laws:
-            out[law].append(prob.solve(float(beta), law, gh, exact=False))
+            out[law].append(prob.solve(float(beta), law, gh))
     return out
 
 
@@ -311,14 +311,17 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     best = _refine(prob, law, grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)], 0.03, [])
     # errors in variables: the model's own acceleration in the added-mass term from now on
     prob.a_tilde = prob.basis(best.beta) @ best.x
-    # the contact, to first order in the depth offset, applied exactly to the data
+    # the contact, to first order in the depth offset, applied exactly to the data (twice: the
+    # first-order step undershoots when the onset fit was far off)
     f4 = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True))
     prob.shift_contact(f4.shift_m)
+    f5 = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True))
+    prob.shift_contact(f5.shift_m)
     # the search proper, with the (residual) contact shift free at every beta
     best = _refine(prob, law, best.beta * 0.9, best.beta / 0.9, 2e-3, keep, with_shift=True)
     best = _vertex(prob, law, best, keep)
     prob.a_tilde = prob.basis(best.beta) @ best.x
-    shift_total = f4.shift_m + best.shift_m
+    shift_total = f4.shift_m + f5.shift_m + best.shift_m
     n_par = len(law.columns) + (1 if rho0_kgm3 is None else 0)
     best = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True), with_cov=True)
     s2, s2_eff, model = _sigma_eff2(prob, best, n_par)

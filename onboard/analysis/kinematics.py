@@ -18,7 +18,7 @@ from enum import StrEnum
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import cumulative_trapezoid
-from scipy.optimize import minimize_scalar
+from scipy.optimize import minimize_scalar, nnls
 
 from onboard.analysis.result import Kinematics
 from onboard.impact import Flag, Impact
@@ -84,24 +84,40 @@ def _onset_guess(raw: FloatArray, i_trig: int, dt: float) -> int:
 def _onset_fit(t: FloatArray, a: FloatArray, level: float, t_lo: float, t_hi: float,
                t_end: float) -> tuple[float, float]:
     """Contact time from a fit of the force onset on samples t in [t_lo, t_end]; t_c within
-    [t_lo, t_hi]. Returns (t_c, RMS of the fit residual)."""
+    [t_lo, t_hi]. Returns (t_c, RMS of the fit residual).
+
+    Two fits of the cone-entry force a = alpha tau^2 + gamma tau^3 (+ delta tau^4) are made: free
+    coefficients (sharp when the onset stands well above the noise, but it drifts early at low
+    speed, where a shifted onset can hide in the free terms) and non-negative ones without the
+    quartic (robust at low speed, but the anti-alias filter's symmetric smear of the onset pulls it
+    early at high speed). Both fail early, never late, so the later of the two is kept."""
     m = (t >= t_lo) & (t <= t_end)
     tt, yy = t[m], a[m] - level
+    scale = max(float(tt[-1] - t_lo), 1e-6) if tt.size else 1.0
 
-    def cost(tc: float) -> float:
-        tau = np.clip(tt - tc, 0.0, None)
+    def cost_free(tc: float) -> float:
+        tau = np.clip(tt - tc, 0.0, None) / scale
         basis = np.column_stack([tau * tau, tau**3, tau**4])
         coef, *_ = np.linalg.lstsq(basis, yy, rcond=None)
         r = yy - basis @ coef
         return float(r @ r)
 
-    # coarse scan first: the cost is not unimodal far from the onset
-    grid = np.linspace(t_lo, t_hi, 41)
-    costs = [cost(x) for x in grid]
-    j = int(np.argmin(costs))
-    lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)]
-    res = minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-8})
-    return float(res.x), math.sqrt(float(res.fun) / max(tt.size, 1))
+    def cost_signed(tc: float) -> float:
+        tau = np.clip(tt - tc, 0.0, None) / scale
+        _, rnorm = nnls(np.column_stack([tau * tau, tau**3]), yy)
+        return float(rnorm * rnorm)
+
+    best_t, best_cost = t_lo, math.inf
+    for cost in (cost_free, cost_signed):
+        # coarse scan first: the cost is not unimodal far from the onset
+        grid = np.linspace(t_lo, t_hi, 41)
+        costs = [cost(x) for x in grid]
+        j = int(np.argmin(costs))
+        lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)]
+        res = minimize_scalar(cost, bounds=(lo, hi), method="bounded", options={"xatol": 1e-8})
+        if float(res.x) > best_t or not math.isfinite(best_cost):
+            best_t, best_cost = float(res.x), float(res.fun)
+    return best_t, math.sqrt(best_cost / max(tt.size, 1))
 
 
 def measure(impact: Impact, gravity_mps2: float, cone_length_m: float) -> MeasuredImpact:
@@ -154,9 +170,12 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float) -> Measur
     t_c, onset_rms = _onset_fit(t, a, pre_level, t_lo, t_trig, t_end)
     pre_noise = _robust_std((pre_raw - bias) / scale)
     if onset_rms > 6.0 * max(pre_noise, 1e-6):
-        # the smooth onset does not hold (a grain contact right at entry): the first rise of the
-        # smoothed trace is the better contact; the inversion refines it
-        t_c = t_on
+        # the smooth onset does not hold (a grain contact right at entry): the first sample clear
+        # of the noise, searched from the smoothed guess on, is the better contact (a grain spike
+        # rises within a sample or two); the inversion refines it
+        thr = pre_level + 6.0 * max(pre_noise, 1e-6)
+        clear = np.flatnonzero(a[i_onset:i_trig + 1] > thr)
+        t_c = float(t[i_onset + int(clear[0]) - 1]) if clear.size and clear[0] > 0 else t_on
     v0 = float(np.interp(t_c, t, v))
 
     # stop: first zero crossing of v after the peak speed loss

@@ -41,6 +41,7 @@ class AnalysisConfig:
     gravity_mps2: float = 9.81
     rho0_kgm3: float | None = None
     resimulate: bool = True  # forward re-simulation of the fitted soil, for pictures and recordings
+    full_scale_mps2: float | None = None  # the sensor's full scale, where known (wire: scale x 32767)
 
 
 def _empty_report(impact: Impact, m: MeasuredImpact | None, flags: set[Flag]) -> SoilReport:
@@ -56,19 +57,33 @@ def _empty_report(impact: Impact, m: MeasuredImpact | None, flags: set[Flag]) ->
         model_version=MODEL_VERSION)
 
 
-def _saturated(raw: FloatArray) -> bool:
-    """Three or more consecutive samples pinned at the extreme value: the ADC clipped."""
+def _saturated(raw: FloatArray, full_scale_mps2: float | None) -> bool:
+    """Did the ADC clip? With the full scale known (the wire's scale x 32767): a sample at it.
+    Without: three or more samples pinned at the maximum and entered by a jump of several
+    quantisation steps (a smooth peak sampled finely also repeats its top value, but creeps up to it)."""
+    if full_scale_mps2 is not None:
+        return bool(np.any(np.abs(raw) >= full_scale_mps2 * (1 - 1e-6)))
     hi = float(np.max(raw))
-    pinned = raw >= hi - 1e-9 * max(abs(hi), 1.0)
-    runs = np.convolve(pinned.astype(np.int8), np.ones(3, dtype=np.int8), mode="valid")
-    return bool(np.any(runs >= 3)) and hi > 0
+    if hi <= 0:
+        return False
+    pinned = np.flatnonzero(raw >= hi - 1e-9 * max(abs(hi), 1.0))
+    if pinned.size < 3:
+        return False
+    steps = np.abs(np.diff(raw))
+    lsb = float(np.min(steps[steps > 0])) if np.any(steps > 0) else 0.0
+    runs = np.split(pinned, np.flatnonzero(np.diff(pinned) > 1) + 1)
+    for run in runs:
+        if run.size >= 3 and run[0] > 0 and run[-1] < raw.size - 1:
+            if hi - raw[run[0] - 1] > 4 * lsb and hi - raw[run[-1] + 1] > 4 * lsb:
+                return True
+    return False
 
 
 def analyze_impact(impact: Impact, cfg: AnalysisConfig) -> ImpactAnalysis:
     """Analyse one impact. Never raises on bad data: problems become flags and ``unknown`` class."""
     probe, g = cfg.probe, cfg.gravity_mps2
     flags: set[Flag] = set(impact.flags)
-    if _saturated(impact.accel_mps2):
+    if _saturated(impact.accel_mps2, cfg.full_scale_mps2):
         flags.add(Flag.SATURATED)
     try:
         m = measure(impact, g, probe.cone_length_m)
