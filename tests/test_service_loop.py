@@ -237,6 +237,11 @@ def test_impact_report_recording_and_request_message(tmp_path: Path) -> None:
         names = [m.name for m in got if m.get_type() == "NAMED_VALUE_INT"]
         assert names[:4] == ["IMPACT", "SOIL_CLS", "FLAGS", "MISSING"]
         assert any(m.get_type() == "STATUSTEXT" and m.text.startswith("SOIL#1") for m in got)
+        # the report goes out first; the model and the recording follow on the worker
+        while rig.loop.stats.recordings == 0 and time.monotonic() < deadline:
+            rig.step(0.01)
+            time.sleep(0.005)
+        rig.at_gcs()
         files = Recorder(tmp_path / "rec").list()
         assert len(files) == 1
         rec = read_recording(files[0])
@@ -270,7 +275,7 @@ def test_recording_failure_keeps_reporting_and_goes_critical(tmp_path: Path) -> 
             rig.board.send(d, rig.svc_probe.addr)
             rig.step(0.0005)
         deadline = time.monotonic() + 20
-        while rig.loop.stats.reports_sent == 0 and time.monotonic() < deadline:
+        while rig.loop.stats.recording_failures == 0 and time.monotonic() < deadline:
             rig.step(0.01)
             time.sleep(0.005)
         got = rig.at_gcs()

@@ -298,8 +298,11 @@ def fit_laws(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: float 
 
 
 def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
-           rho0_kgm3: float | None = None) -> InversionResult:
-    """Fit beta, rho_f (or beta alone when rho0 is given), and the law's strength parameters."""
+           rho0_kgm3: float | None = None, intervals: bool = True) -> InversionResult:
+    """Fit beta, rho_f (or beta alone when rho0 is given), and the law's strength parameters.
+
+    ``intervals=False`` skips the profile that the 90 % intervals need: the fit and its chi2 only
+    (what comparing strength laws for the class needs), at about half the cost."""
     n_min = 12
     if data.t_s.size < n_min:
         return InversionResult(False, f"too few samples in the penetration ({data.t_s.size})", law)
@@ -325,8 +328,8 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     n_par = len(law.columns) + (1 if rho0_kgm3 is None else 0)
     best = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True), with_cov=True)
     s2, s2_eff, model = _sigma_eff2(prob, best, n_par)
-    profile = _interval_profile(prob, law, best, s2_eff, keep)
-    intervals = _with_floor(_intervals(profile, s2_eff, rho0_kgm3), best, rho0_kgm3)
+    profile = _interval_profile(prob, law, best, s2_eff, keep) if intervals else [best]
+    ranges = _with_floor(_intervals(profile, s2_eff, rho0_kgm3), best, rho0_kgm3) if intervals else {}
     rho_f = float(best.x[0])
     rho0 = rho0_kgm3 if rho0_kgm3 is not None else rho_f * (1 - best.beta)
     phi = math.degrees(math.atan(best.x[2] / rho0)) if rho0 > 0 else math.nan
@@ -336,7 +339,7 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     msg = "; ".join(at_bound) or "converged"
     return InversionResult(
         success=not at_bound, message=msg, law=law, beta=best.beta, rho_f_kgm3=rho_f, rho0_kgm3=rho0,
-        sigma_c_pa=float(best.x[1]), phi_deg=phi, intervals=intervals, chi2=best.chi2,
+        sigma_c_pa=float(best.x[1]), phi_deg=phi, intervals=ranges, chi2=best.chi2,
         rms_mps2=math.sqrt(s2), sigma_eff_mps2=math.sqrt(s2_eff), n_evals=prob.n_evals,
         model_accel_mps2=model, profile=tuple((f.beta, f.chi2) for f in profile),
         contact_shift_m=shift_total,

@@ -100,23 +100,26 @@ def analyze_impact(impact: Impact, cfg: AnalysisConfig) -> ImpactAnalysis:
     soil_a = kin.accel_mps2 - brake
     data = prepare(kin, probe, soil_a)
     # The class comes from the trace alone (rho0 free), so that knowing rho0 cannot change it.
-    both = invert(data, probe, g, StrengthLaw.COHESIVE_FRICTIONAL)
+    # Classification needs each law's best chi2, not its intervals: quick fits first, then the
+    # full inversion (with its profile) of the law the class picks.
+    both = invert(data, probe, g, StrengthLaw.COHESIVE_FRICTIONAL, intervals=False)
     spikes = _spikes_of(both, kin.t_s, kin.depth_m, kin.v_mps, soil_a, m, cfg)
     if spikes.count >= MIN_SPIKES:
         # grains: fit the matrix on the samples between the contacts
         data = prepare(kin, probe, soil_a, exclude=spikes.mask)
-        both = invert(data, probe, g, StrengthLaw.COHESIVE_FRICTIONAL)
-    fits = {law: invert(data, probe, g, law) for law in (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE)}
+        both = invert(data, probe, g, StrengthLaw.COHESIVE_FRICTIONAL, intervals=False)
+    fits = {law: invert(data, probe, g, law, intervals=False)
+            for law in (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE)}
     fits[StrengthLaw.COHESIVE_FRICTIONAL] = both
     z_end = m.penetration_depth_m
     fric_end = probe.k0 * both.rho0_kgm3 * g * z_end * math.tan(math.radians(both.phi_deg)) \
         if math.isfinite(both.phi_deg) else 0.0
     share = both.sigma_c_pa / (both.sigma_c_pa + fric_end) if both.sigma_c_pa + fric_end > 0 else 0.5
     cls = classify(fits, spikes, share)
-    fit = fits[cls.law] if cfg.rho0_kgm3 is None else invert(data, probe, g, cls.law, cfg.rho0_kgm3)
+    fit = invert(data, probe, g, cls.law, cfg.rho0_kgm3)
     report = _report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
-    model_fit = _resimulate(fit, m, cfg) if cfg.resimulate and fit.success else None
-    return ImpactAnalysis(report, kin, model_fit)
+    resim = _resimulate(fit, m, cfg, report) if cfg.resimulate and fit.success else None
+    return ImpactAnalysis(report, kin, resim)
 
 
 def _spikes_of(both: InversionResult, t: FloatArray, z: FloatArray, v: FloatArray,
@@ -177,18 +180,31 @@ def _report(impact: Impact, m: MeasuredImpact, fit: InversionResult, cls: Classi
         model_version=MODEL_VERSION)
 
 
-def _resimulate(fit: InversionResult, m: MeasuredImpact, cfg: AnalysisConfig) -> ModelFit | None:
+def model_fit(report: SoilReport, cfg: AnalysisConfig, dt_s: float = 5e-5) -> ModelFit | None:
+    """The fitted soil of ``report`` re-simulated forward from its impact velocity (on a dt_s grid):
+    the model against the measurement and its partition, for pictures and recordings. None where the
+    report has no fitted soil."""
+    rho0, beta, v0 = report.rho0_kgm3, report.beta, report.impact_velocity_mps
+    if rho0 is None or beta is None or not (math.isfinite(rho0) and math.isfinite(beta)):
+        return None
+    if not (math.isfinite(v0) and v0 > 0):
+        return None
     try:
-        soil = Soil(fit.rho0_kgm3, fit.beta, max(fit.sigma_c_pa, 0.0),
-                    min(max(fit.phi_deg if math.isfinite(fit.phi_deg) else 0.0, 0.0), 89.0))
-        dt = float(np.median(np.diff(m.kinematics.t_s))) if m.kinematics.t_s.size > 2 else 5e-5
-        r = simulate(cfg.probe, soil, m.impact_velocity_mps, cfg.gravity_mps2, weight=True,
-                     dt_out_s=max(dt, 2e-5), rtol=1e-7)
+        phi = report.phi_deg if report.phi_deg is not None and math.isfinite(report.phi_deg) else 0.0
+        soil = Soil(rho0, beta, max(report.sigma_c_pa or 0.0, 0.0), min(max(phi, 0.0), 89.0))
+        r = simulate(cfg.probe, soil, v0, cfg.gravity_mps2, weight=True,
+                     dt_out_s=max(dt_s, 2e-5), rtol=1e-7)
     except ValueError:
         return None
     p = r.parts
     return ModelFit(r.t_s, r.depth_m, r.specific_force_mps2, p.inertia_mps2, p.strength_mps2,
                     p.friction_mps2)
+
+
+def _resimulate(fit: InversionResult, m: MeasuredImpact, cfg: AnalysisConfig,
+                report: SoilReport) -> ModelFit | None:
+    dt = float(np.median(np.diff(m.kinematics.t_s))) if m.kinematics.t_s.size > 2 else 5e-5
+    return model_fit(report, cfg, dt)
 
 
 def analyze_trace(t_s: FloatArray, accel_mps2: FloatArray, cfg: AnalysisConfig,

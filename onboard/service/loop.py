@@ -212,6 +212,9 @@ class ServiceLoop:
 
     def _on_result(self, res: JobResult) -> None:
         imp_id = res.job.impact.impact_id
+        if res.recorded:  # the report went out with the first result of this job
+            self._on_recorded(res)
+            return
         if res.analysis is None:
             self.stats.dispatch_errors += 1
             err = res.error
@@ -228,6 +231,8 @@ class ServiceLoop:
         self.stats.last_report_latency_s = latency
         self.stats.max_report_latency_s = max(self.stats.max_report_latency_s, latency)
         log.info("report %s (%.0f ms after the impact closed)", report_summary(report), latency * 1e3)
+
+    def _on_recorded(self, res: JobResult) -> None:
         if res.recording_error:
             self.stats.recording_failures += 1
             self.recording_failed = True

@@ -3,14 +3,15 @@ results out through a queue the main loop drains. The I/O thread never analyses 
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import queue
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from onboard.analysis.pipeline import AnalysisConfig, analyze_impact
+from onboard.analysis.pipeline import AnalysisConfig, analyze_impact, model_fit
 from onboard.analysis.result import ImpactAnalysis
 from onboard.errors import RecordingError
 from onboard.impact import Impact
@@ -44,6 +45,7 @@ class JobResult:
     recording: Path | None = None
     recording_error: str = ""
     error: BaseException | None = field(default=None, repr=False)
+    recorded: bool = False  # False: the report is ready (send it); True: the recording is done
 
 
 class Worker:
@@ -103,24 +105,36 @@ class Worker:
             if job is None:
                 return
             try:
-                self._results.put(self._work(job))
+                for res in self._work(job):
+                    self._results.put(res)
             finally:
                 with self._lock:
                     self._outstanding -= 1
 
-    def _work(self, job: Job) -> JobResult:
+    def _work(self, job: Job) -> Iterator[JobResult]:
+        """The report first (it is what the ground waits for), then the re-simulated model and the
+        recording."""
+        cfg = dataclasses.replace(job.analysis, resimulate=False)
         try:
-            analysis = analyze_impact(job.impact, job.analysis)
+            analysis = analyze_impact(job.impact, cfg)
         except Exception as exc:  # noqa: BLE001 - handed to the loop, which logs it with context
-            return JobResult(job, None, error=exc)
+            yield JobResult(job, None, error=exc)
+            return
+        yield JobResult(job, analysis)
         if self._recorder is None:
-            return JobResult(job, analysis)
+            return
+        if job.analysis.resimulate:
+            fit = model_fit(analysis.report, job.analysis)
+            analysis = ImpactAnalysis(analysis.report, analysis.kinematics, fit)
         record = ImpactRecord(job.impact, analysis, job.batches, job.params,
                               self._lines_since(job.since_s), job.metadata)  # fmt: skip
         try:
             path = self._recorder.record(record)
         except RecordingError as exc:
-            return JobResult(job, analysis, recording_error=str(exc))
-        except Exception as exc:  # noqa: BLE001 - the report still goes out; the loop logs it
-            return JobResult(job, analysis, recording_error=f"{type(exc).__name__}: {exc}", error=exc)
-        return JobResult(job, analysis, recording=path)
+            yield JobResult(job, analysis, recording_error=str(exc), recorded=True)
+            return
+        except Exception as exc:  # noqa: BLE001 - the report went out already; the loop logs it
+            yield JobResult(job, analysis, recording_error=f"{type(exc).__name__}: {exc}", error=exc,
+                            recorded=True)
+            return
+        yield JobResult(job, analysis, recording=path, recorded=True)
