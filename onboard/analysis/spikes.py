@@ -14,8 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import median_filter
-from scipy.signal import find_peaks
+from numpy.lib.stride_tricks import sliding_window_view
 
 FloatArray = NDArray[np.float64]
 
@@ -55,12 +54,12 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
     v0 = float(v_mps[0]) if v_mps.size else 0.0
     moving = v_mps > 0.05 * v0
     win = max(5, int(round(0.003 / dt)) | 1)
-    base = median_filter(residual_mps2, size=win, mode="nearest")
+    base = _running_median(residual_mps2, win)
     hp = residual_mps2 - base
     thr = max(8.0 * noise_mps2, 0.04 * scale_mps2)
     # spikes closer than ~0.2 ms are one contact smeared by the anti-alias filter
     dist = max(1, int(round(0.0002 / dt)))
-    peaks, props = find_peaks(np.where(moving, hp, 0.0), height=thr, distance=dist)
+    peaks = _peaks(np.where(moving, hp, 0.0), thr, dist)
     energy = float(np.sum(hp[moving] ** 2))
     in_spikes = float(np.sum(np.clip(hp[moving], 0, None)[np.abs(hp[moving]) > thr] ** 2))
     # each spike's extent: where it stays above a quarter of the threshold, plus the filter's smear
@@ -75,5 +74,32 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
         while hi < n - 1 and above[hi + 1]:
             hi += 1
         mask[max(lo - pad, 0):hi + pad + 1] = True
-    return Spikes(depth_m[peaks], props["peak_heights"], thr,
+    return Spikes(depth_m[peaks], hp[peaks], thr,
                   in_spikes / energy if energy > 0 else 0.0, mask)
+
+
+def _running_median(x: FloatArray, win: int) -> FloatArray:
+    """Median over a centred window of ``win`` (odd) samples, edges padded with the end values.
+    (numpy only: the service avoids scipy.signal and scipy.ndimage, ~50 MB of imports.)"""
+    h = win // 2
+    padded = np.concatenate([np.full(h, x[0]), x, np.full(h, x[-1])])
+    return np.median(sliding_window_view(padded, win), axis=1)
+
+
+def _peaks(y: FloatArray, height: float, distance: int) -> NDArray[np.intp]:
+    """Local maxima of ``y`` at least ``height`` high and ``distance`` samples apart (the higher
+    peak wins a conflict), like scipy.signal.find_peaks(y, height=, distance=)."""
+    if y.size < 3:
+        return np.zeros(0, dtype=np.intp)
+    mid = y[1:-1]
+    cand = np.flatnonzero((mid > y[:-2]) & (mid >= y[2:]) & (mid >= height)) + 1
+    if cand.size == 0 or distance <= 1:
+        return cand
+    keep = np.ones(cand.size, dtype=bool)
+    for i in np.argsort(-y[cand], kind="stable"):
+        if not keep[i]:
+            continue
+        close = np.abs(cand - cand[i]) < distance
+        close[i] = False
+        keep &= ~close
+    return cand[keep]
