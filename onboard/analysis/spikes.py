@@ -13,8 +13,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 from numpy.lib.stride_tricks import sliding_window_view
+from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 
@@ -83,7 +83,8 @@ def _running_median(x: FloatArray, win: int) -> FloatArray:
     (numpy only: the service avoids scipy.signal and scipy.ndimage, ~50 MB of imports.)"""
     h = win // 2
     padded = np.concatenate([np.full(h, x[0]), x, np.full(h, x[-1])])
-    return np.median(sliding_window_view(padded, win), axis=1)
+    out: FloatArray = np.median(sliding_window_view(padded, win), axis=1)
+    return out
 
 
 def _peaks(y: FloatArray, height: float, distance: int) -> NDArray[np.intp]:
