@@ -60,6 +60,7 @@ class ImpactDetector:
         self._armed_at: float | None = None  # trigger time (s) of the impact being collected
         self._rest_since: float | None = None
         self._level = math.nan  # quiet-stream level (m/s^2) before the trigger
+        self._since_level = 0  # samples appended since the level was last computed
         self._last_t = -math.inf
         self._rate_hz = math.nan
 
@@ -168,6 +169,10 @@ class ImpactDetector:
         if not self._blocks:
             return
         want = max(16, int(0.02 * self._rate_hz)) if math.isfinite(self._rate_hz) else 64
+        self._since_level += self._blocks[-1][0].size
+        if math.isfinite(self._level) and self._since_level < want // 2:
+            return  # a median every ~10 ms of samples is enough to follow a quiet level
+        self._since_level = 0
         tail: list[FloatArray] = []
         have = 0
         for _bt, ba in reversed(self._blocks):
