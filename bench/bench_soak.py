@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import re
 import shutil
 import socket
 import sys
@@ -112,12 +111,12 @@ def soak(work: Path, sources: list[Path], impacts: int, speed: float, gap_s: flo
                 c.stop()
         gcs.close()
     wall = time.monotonic() - t0
-    exit_line = re.search(r"exit: .*", svc.stderr())
+    warnings = [ln for ln in svc.stderr().splitlines() if " WARNING " in ln or " ERROR " in ln]
     recorded = len(list(rec.glob("*.mcap")))
     print(f"\n{impacts} impacts replayed at {speed}x (gap {gap_s} s) in {wall:.0f} s: {n} reports, "
-          f"{recorded} recordings; service {end.describe()}")
-    if exit_line:
-        print(f"service {exit_line.group(0)}")
+          f"{recorded} recordings; {end.describe()}; {len(warnings)} warning/error log lines")
+    for ln in warnings[:5]:
+        print(f"  {ln}")
     ok = n == impacts and recorded == impacts and end.clean
     by_n = {k: s for k, _, s in samples}
     if 100 in by_n and impacts in by_n:
