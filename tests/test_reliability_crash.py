@@ -55,6 +55,8 @@ def test_kill_9_during_an_impact_then_restart_recovers_and_carries_on(tmp_path: 
         board = start_board(tmp_path / "a", port, "frictional@1,cohesive@3.5,gravel@6",
                             "--exit-after-drops", "3", "--duration", "30")  # fmt: skip
         assert gcs.listen(25.0, lambda h: _reports(gcs) >= 2), svc.output()[-2000:]
+        # the report goes out before the recording is written: wait for the second file too
+        assert gcs.listen(5.0, lambda h: len(list(rec.glob("*.mcap"))) >= 2), os.listdir(rec)
         how = _kill_during_third_impact(svc.pid, rec, svc.stderr, 15.0)
         end = svc.finish(5.0)
         assert end.returncode == -signal.SIGKILL, end.describe()

@@ -1,7 +1,8 @@
 """Lost packets: the board (``--loss``) drops 2 % and 10 % of its sample datagrams on the way to
 the real service process. Every impact is still reported exactly once; a report with missing
 samples says so (``samples_missing`` and the count); and no report is a confident wrong number:
-each true value lies in the report's 90 % interval, or the report carries ``degraded``."""
+each report that lost samples in its window either has every true value in its 90 % interval (and
+the depth within 5 %) or carries ``degraded``."""
 
 from __future__ import annotations
 
@@ -36,8 +37,8 @@ def test_lossy_link_every_impact_reported_flagged_and_never_confidently_wrong(
         flags = set(rep["flags"])
         missing_total += rep["missing_samples"]
         assert (rep["missing_samples"] > 0) == ("samples_missing" in flags), rep
-        if "degraded" in flags:
-            continue
+        if "degraded" in flags or rep["missing_samples"] == 0:
+            continue  # a clean window's interval coverage is the accuracy suite's business
         for key in WITH_INTERVAL:
             lo, hi = rep["intervals"][key]
             what = f"drop {truth['drop_number']} {key}: {truth[key]} not in [{lo}, {hi}]"
