@@ -320,9 +320,12 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     prob.shift_contact(f4.shift_m)
     f5 = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True))
     prob.shift_contact(f5.shift_m)
-    # the search proper, with the (residual) contact shift free at every beta
-    best = _refine(prob, law, best.beta * 0.9, best.beta / 0.9, 2e-3, keep, with_shift=True)
-    best = _vertex(prob, law, best, keep)
+    # the search proper, with the (residual) contact shift free at every beta (a quick fit, for
+    # comparing laws, settles for a coarser tolerance)
+    best = _refine(prob, law, best.beta * 0.9, best.beta / 0.9, 2e-3 if intervals else 1e-2, keep,
+                   with_shift=True)
+    if intervals:
+        best = _vertex(prob, law, best, keep)
     prob.a_tilde = prob.basis(best.beta) @ best.x
     shift_total = f4.shift_m + f5.shift_m + best.shift_m
     n_par = len(law.columns) + (1 if rho0_kgm3 is None else 0)
