@@ -59,6 +59,7 @@ class SampleStream:
         self.system_id: int | None = None  # the probe's MAVLink system id, from its first sample
         self._since: float | None = None
         self._detector_stale = False
+        self._pending: list[SampleBatch] = []  # released by ingest, not yet fed to the detector
         self._last_t = -np.inf
         self._next_impact_id = 1
 
@@ -78,20 +79,23 @@ class SampleStream:
         except LinkError:
             self._drop("invalid_batch")
             return []
-        return self.feed(self.ingest.push(batch, resync=bool(int(msg.flags) & _TIME_RESYNC)), now)
+        # held until poll(): the detector then takes every batch of a loop iteration at once
+        self._pending += self.ingest.push(batch, resync=bool(int(msg.flags) & _TIME_RESYNC))
+        return []
 
     def on_imu(self, msg: Any, now: float) -> list[ClosedImpact]:
         """A HIGHRES_IMU (one sample of the configured axis and instance)."""
         if not self._take("highres_imu") or not self._from_probe(msg):
             return []
-        released: list[SampleBatch] = []
         for b in self.imu.push(msg, now):
-            released += self.ingest.push(b)
-        return self.feed(released, now)
+            self._pending += self.ingest.push(b)
+        return []
 
     def poll(self, now: float) -> list[ClosedImpact]:
-        """Release batches held behind a gap for too long."""
-        return self.feed(self.ingest.poll(now), now)
+        """Feed the detector with the batches released since the last poll (those behind a gap
+        held too long included); returns the impacts they closed."""
+        released, self._pending = self._pending + self.ingest.poll(now), []
+        return self.feed(released, now)
 
     def apply(self, settings: Settings) -> None:
         """New parameters; the detector takes them once no impact is open."""
