@@ -298,20 +298,25 @@ def fit_laws(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: float 
 
 
 def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
-           rho0_kgm3: float | None = None, intervals: bool = True) -> InversionResult:
+           rho0_kgm3: float | None = None, intervals: bool = True,
+           start_beta: float | None = None) -> InversionResult:
     """Fit beta, rho_f (or beta alone when rho0 is given), and the law's strength parameters.
 
     ``intervals=False`` skips the profile that the 90 % intervals need: the fit and its chi2 only
-    (what comparing strength laws for the class needs), at about half the cost."""
+    (what comparing strength laws for the class needs), at about half the cost. ``start_beta``
+    (a quick fit's beta for the same data and law) skips the bracketing grid."""
     n_min = 12
     if data.t_s.size < n_min:
         return InversionResult(False, f"too few samples in the penetration ({data.t_s.size})", law)
     prob = _Problem(data, probe, gravity_mps2, rho0_kgm3)
-    grid = np.geomspace(BETA_MIN, BETA_MAX, 8)
-    fits = _profile_search(prob, (law,), grid)[law]
-    j = int(np.argmin([f.chi2 for f in fits]))
     keep: list[BetaFit] = []
-    best = _refine(prob, law, grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)], 0.03, [])
+    if start_beta is not None and BETA_MIN <= start_beta <= BETA_MAX:
+        best = prob.solve(start_beta, law, prob.normal(start_beta))
+    else:
+        grid = np.geomspace(BETA_MIN, BETA_MAX, 8)
+        fits = _profile_search(prob, (law,), grid)[law]
+        j = int(np.argmin([f.chi2 for f in fits]))
+        best = _refine(prob, law, grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)], 0.03, [])
     # errors in variables: the model's own acceleration in the added-mass term from now on
     prob.a_tilde = prob.basis(best.beta) @ best.x
     # the contact, to first order in the depth offset, applied exactly to the data (twice: the
@@ -322,10 +327,15 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     prob.shift_contact(f5.shift_m)
     # the search proper, with the (residual) contact shift free at every beta (a quick fit, for
     # comparing laws, settles for a coarser tolerance)
-    best = _refine(prob, law, best.beta * 0.9, best.beta / 0.9, 2e-3 if intervals else 1e-2, keep,
-                   with_shift=True)
     if intervals:
+        best = _refine(prob, law, best.beta * 0.9, best.beta / 0.9, 2e-3, keep, with_shift=True)
         best = _vertex(prob, law, best, keep)
+    else:  # a quick fit (comparing laws): a parabola through three shifted fits is enough
+        lb = math.log(best.beta)
+        pts = [prob.solve(math.exp(lb + d), law, prob.normal(math.exp(lb + d), with_shift=True))
+               for d in (-0.03, 0.0, 0.03)]
+        keep.extend(pts)
+        best = _vertex(prob, law, min(pts, key=lambda f: f.chi2), keep)
     prob.a_tilde = prob.basis(best.beta) @ best.x
     shift_total = f4.shift_m + f5.shift_m + best.shift_m
     n_par = len(law.columns) + (1 if rho0_kgm3 is None else 0)

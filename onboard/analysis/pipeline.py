@@ -116,7 +116,9 @@ def analyze_impact(impact: Impact, cfg: AnalysisConfig) -> ImpactAnalysis:
         if math.isfinite(both.phi_deg) else 0.0
     share = both.sigma_c_pa / (both.sigma_c_pa + fric_end) if both.sigma_c_pa + fric_end > 0 else 0.5
     cls = classify(fits, spikes, share)
-    fit = invert(data, probe, g, cls.law, cfg.rho0_kgm3)
+    quick = fits[cls.law]
+    start = quick.beta if cfg.rho0_kgm3 is None and math.isfinite(quick.beta) else None
+    fit = invert(data, probe, g, cls.law, cfg.rho0_kgm3, start_beta=start)
     report = _report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
     resim = _resimulate(fit, m, cfg, report) if cfg.resimulate and fit.success else None
     return ImpactAnalysis(report, kin, resim)
