@@ -100,21 +100,24 @@ def analyze_impact(impact: Impact, cfg: AnalysisConfig) -> ImpactAnalysis:
     soil_a = kin.accel_mps2 - brake
     data = prepare(kin, probe, soil_a)
     # The class comes from the trace alone (rho0 free), so that knowing rho0 cannot change it.
-    # Classification needs each law's best chi2, not its intervals: quick fits first, then the
-    # full inversion (with its profile) of the law the class picks.
-    both = invert(data, probe, g, StrengthLaw.COHESIVE_FRICTIONAL, intervals=False)
-    spikes = _spikes_of(both, kin.t_s, kin.depth_m, kin.v_mps, soil_a, m, cfg)
-    if spikes.count >= MIN_SPIKES:
-        # grains: fit the matrix on the samples between the contacts
-        data = prepare(kin, probe, soil_a, exclude=spikes.mask)
-        both = invert(data, probe, g, StrengthLaw.COHESIVE_FRICTIONAL, intervals=False)
+    # Classification needs each law's best chi2, not its intervals: quick fits first (the better
+    # smooth one also shows the grain spikes), then the full inversion (with its profile) of the
+    # law the class picks.
     fits = {law: invert(data, probe, g, law, intervals=False)
             for law in (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE)}
-    fits[StrengthLaw.COHESIVE_FRICTIONAL] = both
-    z_end = m.penetration_depth_m
-    fric_end = probe.k0 * both.rho0_kgm3 * g * z_end * math.tan(math.radians(both.phi_deg)) \
-        if math.isfinite(both.phi_deg) else 0.0
-    share = both.sigma_c_pa / (both.sigma_c_pa + fric_end) if both.sigma_c_pa + fric_end > 0 else 0.5
+    smooth = min(fits.values(), key=lambda f: f.chi2 if math.isfinite(f.chi2) else math.inf)
+    spikes = _spikes_of(smooth, kin.t_s, kin.depth_m, kin.v_mps, soil_a, m, cfg)
+    share = 0.5  # the free split of the strength votes only where a mixed soil is possible
+    if spikes.count >= MIN_SPIKES:
+        # grains: fit the matrix on the samples between the contacts, both parameters free too
+        data = prepare(kin, probe, soil_a, exclude=spikes.mask)
+        fits = {law: invert(data, probe, g, law, intervals=False) for law in StrengthLaw}
+        both = fits[StrengthLaw.COHESIVE_FRICTIONAL]
+        z_end = m.penetration_depth_m
+        fric_end = probe.k0 * both.rho0_kgm3 * g * z_end * math.tan(math.radians(both.phi_deg)) \
+            if math.isfinite(both.phi_deg) else 0.0
+        total = both.sigma_c_pa + fric_end
+        share = both.sigma_c_pa / total if total > 0 else 0.5
     cls = classify(fits, spikes, share)
     quick = fits[cls.law]
     start = quick.beta if cfg.rho0_kgm3 is None and math.isfinite(quick.beta) else None
