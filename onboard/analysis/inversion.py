@@ -231,7 +231,7 @@ def _profile_search(prob: _Problem, laws: tuple[StrengthLaw, ...], grid: FloatAr
     for beta in grid:
         gh = prob.normal(float(beta))
         for law in laws:
-            out[law].append(prob.solve(float(beta), law, gh))
+            out[law].append(prob.solve(float(beta), law, gh, exact=False))
     return out
 
 
@@ -316,7 +316,7 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
         grid = np.geomspace(BETA_MIN, BETA_MAX, 8)
         fits = _profile_search(prob, (law,), grid)[law]
         j = int(np.argmin([f.chi2 for f in fits]))
-        best = _refine(prob, law, grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)], 0.03, [])
+        best = _grid_vertex(prob, law, grid, fits, j)
     # errors in variables: the model's own acceleration in the added-mass term from now on
     prob.a_tilde = prob.basis(best.beta) @ best.x
     # the contact, to first order in the depth offset, applied exactly to the data (twice: the
@@ -328,7 +328,7 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     # the search proper, with the (residual) contact shift free at every beta (a quick fit, for
     # comparing laws, settles for a coarser tolerance)
     if intervals:
-        best = _refine(prob, law, best.beta * 0.9, best.beta / 0.9, 2e-3, keep, with_shift=True)
+        best = _refine(prob, law, best.beta / 1.3, best.beta * 1.3, 3e-3, keep, with_shift=True)
         best = _vertex(prob, law, best, keep)
     else:  # a quick fit (comparing laws): a parabola through three shifted fits is enough
         lb = math.log(best.beta)
@@ -386,6 +386,22 @@ def _with_floor(iv: dict[str, tuple[float, float]], best: BetaFit, rho0_given: f
         phi = math.degrees(math.atan(float(best.x[2]) / r0))
         join("phi_deg", phi - FLOOR_PHI_DEG, phi + FLOOR_PHI_DEG)
     return out
+
+
+def _grid_vertex(prob: _Problem, law: StrengthLaw, grid: FloatArray, fits: list[BetaFit], j: int
+                 ) -> BetaFit:
+    """The parabola through the best grid point and its neighbours, solved at its vertex (a
+    bracket-wide Brent search here would cost ten evaluations that the next search repeats)."""
+    if 0 < j < grid.size - 1:
+        x = np.log(grid[j - 1:j + 2])
+        y = np.array([f.chi2 for f in fits[j - 1:j + 2]])
+        a, b, _ = np.polyfit(x, y, 2)
+        if a > 0:
+            lb = float(np.clip(-b / (2 * a), x[0], x[2]))
+            f = prob.solve(math.exp(lb), law, prob.normal(math.exp(lb)))
+            if f.chi2 < fits[j].chi2:
+                return f
+    return _refine(prob, law, grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)], 0.08, [])
 
 
 def _vertex(prob: _Problem, law: StrengthLaw, best: BetaFit, keep: list[BetaFit]) -> BetaFit:
