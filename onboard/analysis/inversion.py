@@ -46,7 +46,7 @@ Z90_1D = 1.6449  # two-sided 90 % normal quantile
 #: contact fit, integration) leaves even at high signal-to-noise, measured on a calibration set of
 #: synthetic impacts (seed 777 of tests/accuracy_set.py) apart from the accuracy test's own set.
 FLOOR_BETA_REL = 0.003  # rho0 free
-FLOOR_BETA_REL_RHO0 = 0.0012  # rho0 given
+FLOOR_BETA_REL_RHO0 = 0.0008  # rho0 given
 FLOOR_SIGMA_C_REL, FLOOR_SIGMA_C_PA = 0.0005, 5.0
 FLOOR_PHI_DEG = 0.01
 DCHI2_90 = 2.7055  # 90 % quantile of chi2 with 1 degree of freedom
@@ -392,7 +392,7 @@ def _grid_vertex(prob: _Problem, law: StrengthLaw, grid: FloatArray, fits: list[
                  ) -> BetaFit:
     """The parabola through the best grid point and its neighbours, solved at its vertex (a
     bracket-wide Brent search here would cost ten evaluations that the next search repeats)."""
-    if 0 < j < grid.size - 1:
+    if 0 < j < grid.size - 1 and prob.rho0 is None:  # with rho0 given the valley is too sharp
         x = np.log(grid[j - 1:j + 2])
         y = np.array([f.chi2 for f in fits[j - 1:j + 2]])
         a, b, _ = np.polyfit(x, y, 2)
