@@ -44,7 +44,8 @@ from groundstation.loop import (
     TargetChosen,
 )  # fmt: skip
 from groundstation.station import Addr, PayloadHeard, ReportReceived, Station, TextReceived
-from onboard.errors import LinkError
+from onboard.configfiles import load_signing_key
+from onboard.errors import ConfigError, LinkError
 from onboard.link.codec import MavCodec
 from onboard.link.transport import UdpTransport
 
@@ -78,18 +79,9 @@ def _param(text: str) -> tuple[str, float]:
 def _key(path: Path) -> bytes:
     """32 raw bytes, or 64 hex digits (whitespace around them is ignored)."""
     try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise OptionError("--key", f"cannot read {path}: {exc.strerror}") from None
-    if len(raw) == 32:
-        return raw
-    try:
-        key = bytes.fromhex(raw.decode("ascii").strip())
-    except (UnicodeDecodeError, ValueError):
-        key = b""
-    if len(key) != 32:
-        raise OptionError("--key", f"{path} must hold 32 raw bytes or 64 hex digits")
-    return key
+        return load_signing_key(path, "--key")
+    except ConfigError as exc:
+        raise OptionError("--key", exc.message) from None
 
 
 def _check(args: argparse.Namespace) -> None:

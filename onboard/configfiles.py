@@ -1,4 +1,4 @@
-"""Probe and soil TOML files: the one place that reads them.
+"""Probe and soil TOML files and signing-key files: the one place that reads them.
 
 PROBE.toml keys: mass_kg, diameter_m, cone_half_angle_deg, aftbody_length_m, friction_coefficient, k0.
 SOIL.toml keys: rho0_kgm3, beta (or rho_f_kgm3), sigma_c_pa, phi_deg.
@@ -59,6 +59,24 @@ def soil_from_dict(d: dict[str, Any], where: str = "soil") -> Soil:
     if "rho_f_kgm3" in v:
         return Soil.from_final_density(v["rho0_kgm3"], v["rho_f_kgm3"], v["sigma_c_pa"], v["phi_deg"])
     return Soil(v["rho0_kgm3"], v["beta"], v["sigma_c_pa"], v["phi_deg"])
+
+
+def load_signing_key(path: str | Path, field: str = "key") -> bytes:
+    """A MAVLink 2 signing key file: 32 raw bytes or 64 hex characters (whitespace ignored).
+    ConfigError names ``field`` (the option or setting that gave the path); the key is never shown."""
+    try:
+        data = Path(path).read_bytes()
+    except OSError as e:
+        raise ConfigError(field, f"cannot read {path} ({e.strerror})") from None
+    if len(data) == 32:
+        return data
+    text = data.decode("ascii", "replace").strip()
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text)
+        except ValueError:
+            pass
+    raise ConfigError(field, f"{path}: expected 32 raw bytes or 64 hex characters")
 
 
 def load_probe(path: str | Path) -> Probe:

@@ -20,7 +20,7 @@ from pathlib import Path
 from types import FrameType
 from typing import IO
 
-from onboard.configfiles import load_probe
+from onboard.configfiles import load_probe, load_signing_key
 from onboard.errors import ConfigError, SoilprobeError
 from onboard.link.codec import MavCodec
 from onboard.link.control import COMPID_BOARD
@@ -45,20 +45,8 @@ def parse_addr(field: str, text: str) -> Addr:
 
 
 def load_key(path: str) -> bytes:
-    """A MAVLink2 signing key file: 32 raw bytes or 64 hex characters (whitespace ignored)."""
-    try:
-        data = Path(path).read_bytes()
-    except OSError as e:
-        raise ConfigError("--key", f"cannot read {path} ({e.strerror})") from None
-    if len(data) == 32:
-        return data
-    text = data.decode("ascii", "replace").strip()
-    if len(text) == 64:
-        try:
-            return bytes.fromhex(text)
-        except ValueError:
-            pass
-    raise ConfigError("--key", f"{path}: expected 32 raw bytes or 64 hex characters")
+    """A MAVLink2 signing key file: 32 raw bytes or 64 hex characters."""
+    return load_signing_key(path, "--key")
 
 
 def _fraction(field: str, x: float) -> float:

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from onboard.configfiles import load_probe, probe_from_dict, read_toml
+from onboard.configfiles import load_probe, load_signing_key, probe_from_dict, read_toml
 from onboard.detect import DetectorConfig
 from onboard.errors import ConfigError
 from onboard.link.imu import ImuConfig
@@ -83,20 +83,8 @@ def parse_addr(field_name: str, text: str) -> Addr:
 
 
 def load_key(path: str | Path) -> bytes:
-    """A MAVLink 2 signing key file: 32 raw bytes or 64 hex characters (whitespace ignored)."""
-    try:
-        data = Path(path).read_bytes()
-    except OSError as e:
-        raise ConfigError("key", f"cannot read {path} ({e.strerror})") from None
-    if len(data) == 32:
-        return data
-    text = data.decode("ascii", "replace").strip()
-    if len(text) == 64:
-        try:
-            return bytes.fromhex(text)
-        except ValueError:
-            pass
-    raise ConfigError("key", f"{path}: expected 32 raw bytes or 64 hex characters")
+    """A MAVLink 2 signing key file (see onboard.configfiles.load_signing_key)."""
+    return load_signing_key(path, "key")
 
 
 _SERVICE_KEYS = {"system_id", "component_id", "probe_bind", "gcs", "gcs_bind", "recordings",
