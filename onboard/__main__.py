@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import argparse
-import importlib
 import sys
+
+from onboard.cli.dispatch import dispatch
 
 #: Subcommand -> module with ``add_arguments(parser)`` and ``run(args) -> int``.
 COMMANDS = {
@@ -18,15 +18,7 @@ COMMANDS = {
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m onboard", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    modules = {}
-    for name, (modname, helptext) in COMMANDS.items():
-        mod = importlib.import_module(modname)
-        mod.add_arguments(sub.add_parser(name, help=helptext, description=helptext))
-        modules[name] = mod
-    args = parser.parse_args(argv)
-    return int(modules[args.command].run(args))
+    return dispatch("python -m onboard", __doc__, COMMANDS, argv)
 
 
 if __name__ == "__main__":

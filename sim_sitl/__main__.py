@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import argparse
-import importlib
 import sys
 
-from onboard.errors import SoilprobeError
+from onboard.cli.dispatch import dispatch
 
 #: Subcommand -> module with ``add_arguments(parser)`` and ``run(args) -> int``.
 COMMANDS = {
@@ -17,19 +15,7 @@ COMMANDS = {
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sim_sitl", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-    modules = {}
-    for name, (modname, helptext) in COMMANDS.items():
-        mod = importlib.import_module(modname)
-        mod.add_arguments(sub.add_parser(name, help=helptext, description=helptext))
-        modules[name] = mod
-    args = parser.parse_args(argv)
-    try:
-        return int(modules[args.command].run(args))
-    except SoilprobeError as e:  # a command that let one through: still one line, exit 2
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+    return dispatch("python -m sim_sitl", __doc__, COMMANDS, argv)
 
 
 if __name__ == "__main__":
