@@ -1,8 +1,12 @@
 from __future__ import annotations
 
+import io
+
 import pytest
 
 from onboard.physics import Probe, Soil
+from onboard.recorder import ImpactRecord, write_impact
+from onboard.recorder.sample_record import paper_record
 
 
 @pytest.fixture
@@ -14,3 +18,16 @@ def paper_probe() -> Probe:
 @pytest.fixture
 def paper_soil() -> Soil:
     return Soil(rho0_kgm3=1730.0, beta=0.016, sigma_c_pa=0.0, phi_deg=45.0)
+
+
+@pytest.fixture(scope="module")
+def record() -> ImpactRecord:
+    """The paper case as a recorded impact (impact 42), for the recorder tests."""
+    return paper_record(impact_id=42)
+
+
+@pytest.fixture(scope="module")
+def mcap_bytes(record: ImpactRecord) -> bytes:
+    buf = io.BytesIO()
+    write_impact(buf, record)
+    return buf.getvalue()

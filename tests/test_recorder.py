@@ -20,18 +20,6 @@ from onboard.recorder.writer import derived_log_time_ns
 from onboard.units import GRAVITY_MPS2
 
 
-@pytest.fixture(scope="module")
-def record():
-    return paper_record(impact_id=42)
-
-
-@pytest.fixture(scope="module")
-def mcap_bytes(record):
-    buf = io.BytesIO()
-    write_impact(buf, record)
-    return buf.getvalue()
-
-
 def _records(data: bytes):
     """(opcode, offset, length) of each top-level record after the magic."""
     out, pos = [], 8

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import os
 import subprocess
 import sys
@@ -11,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from onboard.errors import RecordingError
-from onboard.recorder import Recorder, read_recording, topics, write_impact
+from onboard.recorder import Recorder, read_recording, topics
 from onboard.recorder.sample_record import paper_record
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,18 +20,6 @@ T0 = 1_797_272_100.123456  # 2026-12-14T18:15:00.123456Z
 def clock(*times: float):
     it = iter(times)
     return lambda: next(it)
-
-
-@pytest.fixture(scope="module")
-def record():
-    return paper_record(impact_id=42)
-
-
-@pytest.fixture(scope="module")
-def mcap_bytes(record):
-    buf = io.BytesIO()
-    write_impact(buf, record)
-    return buf.getvalue()
 
 
 def test_file_names_sort_by_time_and_carry_the_impact_id(tmp_path, record):
