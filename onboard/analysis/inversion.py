@@ -289,14 +289,6 @@ def _sigma_eff2(prob: _Problem, best: BetaFit, n_params: int) -> tuple[float, fl
     return s2, s2 * tau, model
 
 
-def fit_laws(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: float | None,
-             laws: tuple[StrengthLaw, ...] = tuple(StrengthLaw)) -> dict[StrengthLaw, float]:
-    """Minimum chi2 of each strength law over a coarse beta grid (for classification)."""
-    prob = _Problem(data, probe, gravity_mps2, rho0_kgm3)
-    fits = _profile_search(prob, laws, np.geomspace(BETA_MIN, BETA_MAX, 14))
-    return {law: min(f.chi2 for f in fl) for law, fl in fits.items()}
-
-
 def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
            rho0_kgm3: float | None = None, intervals: bool = True,
            start_beta: float | None = None) -> InversionResult:

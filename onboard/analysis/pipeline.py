@@ -17,7 +17,7 @@ from onboard.analysis.estimates import cbr_from_cohesion, resilient_modulus_mpa
 from onboard.analysis.fitdata import prepare
 from onboard.analysis.inversion import InversionResult, StrengthLaw, invert
 from onboard.analysis.kinematics import Descent, MeasuredImpact, measure
-from onboard.analysis.result import ImpactAnalysis, ModelFit
+from onboard.analysis.result import ImpactAnalysis, Kinematics, ModelFit
 from onboard.analysis.spikes import Spikes, find_spikes
 from onboard.detect import DetectorConfig, detect_impacts
 from onboard.impact import Flag, Impact
@@ -123,7 +123,7 @@ def analyze_impact(impact: Impact, cfg: AnalysisConfig) -> ImpactAnalysis:
     start = quick.beta if cfg.rho0_kgm3 is None and math.isfinite(quick.beta) else None
     fit = invert(data, probe, g, cls.law, cfg.rho0_kgm3, start_beta=start)
     report = _report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
-    resim = _resimulate(fit, m, cfg, report) if cfg.resimulate and fit.success else None
+    resim = model_fit(report, cfg, kin) if cfg.resimulate and fit.success else None
     return ImpactAnalysis(report, kin, resim)
 
 
@@ -185,10 +185,14 @@ def _report(impact: Impact, m: MeasuredImpact, fit: InversionResult, cls: Classi
         model_version=MODEL_VERSION)
 
 
-def model_fit(report: SoilReport, cfg: AnalysisConfig, dt_s: float = 5e-5) -> ModelFit | None:
-    """The fitted soil of ``report`` re-simulated forward from its impact velocity (on a dt_s grid):
-    the model against the measurement and its partition, for pictures and recordings. None where the
-    report has no fitted soil."""
+def model_fit(report: SoilReport, cfg: AnalysisConfig, kinematics: Kinematics | None = None
+              ) -> ModelFit | None:
+    """The fitted soil of ``report`` re-simulated forward from its impact velocity (on the
+    measurement's sample interval when ``kinematics`` is given, else 50 us): the model against the
+    measurement and its partition, for pictures and recordings. None where the report has no
+    fitted soil."""
+    t = kinematics.t_s if kinematics is not None else np.zeros(0)
+    dt_s = float(np.median(np.diff(t))) if t.size > 2 else 5e-5
     rho0, beta, v0 = report.rho0_kgm3, report.beta, report.impact_velocity_mps
     if rho0 is None or beta is None or not (math.isfinite(rho0) and math.isfinite(beta)):
         return None
@@ -204,12 +208,6 @@ def model_fit(report: SoilReport, cfg: AnalysisConfig, dt_s: float = 5e-5) -> Mo
     p = r.parts
     return ModelFit(r.t_s, r.depth_m, r.specific_force_mps2, p.inertia_mps2, p.strength_mps2,
                     p.friction_mps2)
-
-
-def _resimulate(fit: InversionResult, m: MeasuredImpact, cfg: AnalysisConfig,
-                report: SoilReport) -> ModelFit | None:
-    dt = float(np.median(np.diff(m.kinematics.t_s))) if m.kinematics.t_s.size > 2 else 5e-5
-    return model_fit(report, cfg, dt)
 
 
 def analyze_trace(t_s: FloatArray, accel_mps2: FloatArray, cfg: AnalysisConfig,

@@ -124,7 +124,7 @@ class Worker:
         if self._recorder is None:
             return
         if job.analysis.resimulate:
-            fit = model_fit(analysis.report, job.analysis)
+            fit = model_fit(analysis.report, job.analysis, analysis.kinematics)
             analysis = ImpactAnalysis(analysis.report, analysis.kinematics, fit)
         record = ImpactRecord(job.impact, analysis, job.batches, job.params,
                               self._lines_since(job.since_s), job.metadata)  # fmt: skip
