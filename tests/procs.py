@@ -83,20 +83,23 @@ class Gcs:
         return [h.msg for h in self.heard if h.t_s >= since_s and h.msg.get_type() == kind]
 
     def texts(self, since_s: float = 0.0) -> list[str]:
-        """STATUSTEXTs heard, the chunks of a long one (same ``id``) joined in order."""
-        out: list[str] = []
-        chunks: dict[int, list[tuple[int, str]]] = {}
+        """STATUSTEXTs heard, the chunks of a long one joined in order. A text is its sender plus
+        ``id``; a chunk 0 for an id already seen starts a new text (a restarted service counts its
+        ids from the start again)."""
+        texts: list[list[tuple[int, str]]] = []
+        open_texts: dict[tuple[int, int, int], int] = {}
         for m in self.of("STATUSTEXT", since_s):
             tid = int(getattr(m, "id", 0))
             if tid == 0:
-                out.append(m.text)
+                texts.append([(0, m.text)])
                 continue
-            if tid not in chunks:
-                chunks[tid] = []
-                out.append(f"\0{tid}")  # placeholder, keeps the order of first arrival
-            chunks[tid].append((int(m.chunk_seq), m.text))
-        return ["".join(t for _, t in sorted(chunks[int(x[1:])])) if x.startswith("\0") else x
-                for x in out]  # fmt: skip
+            key = (m.get_srcSystem(), m.get_srcComponent(), tid)
+            seq = int(m.chunk_seq)
+            if key not in open_texts or seq == 0:
+                open_texts[key] = len(texts)
+                texts.append([])
+            texts[open_texts[key]].append((seq, m.text))
+        return ["".join(t for _, t in sorted(chunks)) for chunks in texts]
 
     def close(self) -> None:
         self.sock.close()
