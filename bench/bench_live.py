@@ -191,7 +191,7 @@ def bench_max_rate(step_s: float = 2.5) -> dict[str, object]:
     steps: list[tuple[float, float, int, int]] = []
     best = 0.0
     try:
-        for rate in (0.25e6, 0.5e6, 1e6, 1.5e6, 2e6, 2.5e6, 3e6, 4e6, 5e6, 6e6):
+        for rate in (0.25e6, 0.5e6, 1e6, 2e6, 3e6, 4e6, 4.5e6, 5e6, 5.5e6, 6e6, 6.5e6, 7e6, 7.5e6, 8e6):
             frames = src.frames(int(rate * step_s / 115))
             lost0 = gcs.values.get("SMP_LOST", 0)
             n0 = len(gcs.rates)

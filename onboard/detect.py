@@ -73,16 +73,21 @@ class ImpactDetector:
         """Append samples (sensor time, s; specific force, m/s^2). Returns the impacts that closed."""
         t = np.asarray(t_s, dtype=np.float64)
         a = np.asarray(accel_mps2, dtype=np.float64)
-        keep = np.isfinite(t) & np.isfinite(a)
-        t, a = t[keep], a[keep]
         if t.size == 0:
             return []
-        # only samples later than every sample before them (time never goes backwards)
-        prev_max = np.maximum.accumulate(np.concatenate([[self._last_t], t[:-1]]))
-        later = t > prev_max
-        t, a = t[later], a[later]
-        if t.size == 0:
-            return []
+        # the usual block (finite, time increasing from the last one) is taken as it is
+        if not (t[0] > self._last_t and math.isfinite(t[-1]) and np.isfinite(a).all()
+                and bool((np.diff(t) > 0).all())):
+            keep = np.isfinite(t) & np.isfinite(a)
+            t, a = t[keep], a[keep]
+            if t.size == 0:
+                return []
+            # only samples later than every sample before them (time never goes backwards)
+            prev_max = np.maximum.accumulate(np.concatenate([[self._last_t], t[:-1]]))
+            later = t > prev_max
+            t, a = t[later], a[later]
+            if t.size == 0:
+                return []
         if t.size > 1 and not math.isfinite(self._rate_hz):
             self._rate_hz = 1.0 / float(np.median(np.diff(t)))
         self._last_t = float(t[-1])
@@ -180,7 +185,7 @@ class ImpactDetector:
             have += ba.size
             if have >= want:
                 break
-        new = float(np.median(np.concatenate(tail)))
+        new = float(np.median(np.concatenate(tail)[-want:]))
         if not math.isfinite(self._level) or new <= self._level + 0.25 * self._trigger_mps2():
             self._level = new
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,3 +35,30 @@ class SampleBatch:
     def t_s(self) -> NDArray[np.float64]:
         """Sensor time of each sample (s)."""
         return self.t_first_us * 1e-6 + np.arange(self.counts.size) / self.rate_hz
+
+
+def batches_to_arrays(
+    batches: Sequence[SampleBatch],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Sensor time (s) and specific force (m/s^2) of every sample of ``batches``, in order:
+    exactly ``concatenate([b.t_s ...])`` and ``concatenate([b.accel_mps2 ...])``, but with a few
+    array operations for the whole run instead of two per batch."""
+    if len(batches) == 1:
+        return batches[0].t_s, batches[0].accel_mps2
+    if not batches:
+        return np.empty(0), np.empty(0)
+    first_s = np.array([b.t_first_us for b in batches], dtype=np.float64) * 1e-6
+    counts = np.concatenate([b.counts for b in batches])
+    b0 = batches[0]
+    n0, rate0, scale0 = b0.counts.size, b0.rate_hz, b0.scale_mps2
+    if counts.size == n0 * len(batches) and all(
+        b.counts.size == n0 and b.rate_hz == rate0 and b.scale_mps2 == scale0 for b in batches
+    ):  # the usual run: full batches of one rate and scale
+        t = (first_s[:, None] + np.arange(n0) / rate0).ravel()
+        return t, counts * scale0
+    sizes = np.array([b.counts.size for b in batches])
+    rate = np.array([b.rate_hz for b in batches], dtype=np.float64)
+    scale = np.array([b.scale_mps2 for b in batches], dtype=np.float64)
+    index = np.arange(counts.size) - np.repeat(np.cumsum(sizes) - sizes, sizes)
+    t = np.repeat(first_s, sizes) + index / np.repeat(rate, sizes)
+    return t, counts * np.repeat(scale, sizes)

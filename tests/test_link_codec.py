@@ -140,3 +140,34 @@ def test_disable_signing() -> None:
     tx.disable_signing()
     assert not tx.signing_enabled
     assert not _heartbeat(tx)[2] & dialect.MAVLINK_IFLAG_SIGNED
+
+
+def test_framing_matches_pymavlinks_stream_parser() -> None:
+    """decode splits a datagram by the frames' length bytes; on good and damaged datagrams alike it
+    accepts exactly the frames that pymavlink's own byte-stream parser accepts."""
+    tx = MavCodec(1, 158)
+    frames = [_heartbeat(tx) for _ in range(4)]
+    rng = random.Random(11)
+    for trial in range(2000):
+        data = bytearray(b"".join(frames[: rng.randint(1, 4)]))
+        if trial % 2:
+            for _ in range(rng.randint(1, 3)):
+                data[rng.randrange(len(data))] = rng.getrandbits(8)
+        if trial % 3 == 0:
+            data = bytearray(rng.randbytes(rng.randint(0, 5))) + data
+        ours = MavCodec(1, 191).decode(bytes(data))
+        ref = dialect.MAVLink(None)
+        ref.robust_parsing = True
+        theirs = [m for m in ref.parse_buffer(bytes(data)) or []
+                  if m.get_msgId() not in (dialect.MAVLINK_MSG_ID_BAD_DATA, dialect.MAVLINK_MSG_ID_UNKNOWN)]
+        assert [bytes(m.get_msgbuf()) for m in ours] == [bytes(m.get_msgbuf()) for m in theirs]
+
+
+def test_garbage_between_frames_and_bad_flags() -> None:
+    tx, rx = MavCodec(1, 158), MavCodec(1, 191)
+    hb = _heartbeat(tx)
+    assert len(rx.decode(b"xx" + hb + b"\x00\x01" + hb)) == 2
+    assert rx.stats["bad_prefix"] == 2
+    flagged = bytearray(hb)
+    flagged[2] = 0x02  # an incompat flag no one defines
+    assert rx.decode(bytes(flagged) + hb) != [] and rx.stats["bad_flags"] == 1

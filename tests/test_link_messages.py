@@ -76,6 +76,19 @@ def test_batch_round_trip_exact(codecs: tuple[MavCodec, MavCodec], n: int) -> No
     assert (back.recv_time_s, back.system_id) == (5.5, 1)
 
 
+@pytest.mark.parametrize("tail", [[0], [0, 0, 0], [256], [1, 0], [0] * 115])
+def test_batch_samples_read_from_the_frame_with_the_cut_zeros_put_back(
+    codecs: tuple[MavCodec, MavCodec], tail: list[int]
+) -> None:
+    tx, rx = codecs
+    for n in (1, 40, lm.MAX_SAMPLES_PER_BATCH):
+        counts = np.r_[np.arange(1, n + 1, dtype=np.int16), tail][-n:].astype(np.int16)
+        (msg,) = _wire(tx, rx, [lm.batch_to_msg(tx, SampleBatch(0, 1, 100.0, 0.1, counts))])
+        got = lm.msg_to_batch(msg, 0.0, 1).counts
+        assert got.size == n and np.array_equal(got, counts)
+        assert np.array_equal(got, np.asarray(msg.samples[:n]))  # what pymavlink decoded
+
+
 def test_batch_frame_is_short_when_partial(codecs: tuple[MavCodec, MavCodec]) -> None:
     tx, _ = codecs
     full = SampleBatch(0, 0, 1000.0, 0.01, np.full(115, 257, np.int16))

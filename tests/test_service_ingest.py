@@ -136,4 +136,22 @@ def test_memory_stays_bounded() -> None:
     for s in rng.permutation(5000):
         ing.push(batch(int(s)))
     assert ing.pending <= 8
-    assert len(ing._recent) <= 256  # noqa: SLF001 - the bound is the point of this test
+    assert len(ing._seen_at) == 65536  # noqa: SLF001 - one slot per seq, whatever arrives
+
+
+def test_duplicates_are_recognised_for_the_last_256_batches_only() -> None:
+    ing = Ingest()
+    for s in range(300):
+        ing.push(batch(s))
+    ing.push(batch(300 - 256))  # the oldest seq still remembered
+    assert ing.stats.dropped["duplicate"] == 1
+    ing.push(batch(300 - 257))  # forgotten: just late
+    assert (ing.stats.dropped["duplicate"], ing.stats.dropped["late"]) == (1, 1)
+
+
+def test_a_new_rate_or_scale_is_checked_again() -> None:
+    ing = Ingest()
+    assert seqs(ing.push(batch(0))) == [0]
+    assert ing.push(batch(1, scale=0.0)) == [] and ing.stats.dropped["bad_scale"] == 1
+    assert ing.push(batch(1, rate=1e9)) == [] and ing.stats.dropped["bad_rate"] == 1
+    assert seqs(ing.push(batch(1))) == [1]

@@ -9,6 +9,7 @@ finish (bounded), exit 0. See docs/service.md.
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
 import signal
 import sys
@@ -109,6 +110,9 @@ def run(args: argparse.Namespace) -> int:
              ", signing on" if cfg.signing_key is not None else "")  # fmt: skip
     try:
         loop.start()
+        # What start-up made (modules, the dialect's thousand classes) lives for good: frozen, it
+        # is no longer walked by every collection of what the loop makes (about 1 us a frame).
+        gc.freeze()
         loop.run(stop=lambda: bool(stopping))
     finally:
         loop.shutdown()

@@ -47,6 +47,14 @@ _REASONS = (
 )
 
 
+_V1, _V2 = dialect.PROTOCOL_MARKER_V1, dialect.PROTOCOL_MARKER_V2
+_IFLAG_SIGNED = dialect.MAVLINK_IFLAG_SIGNED
+_SIG_LEN = dialect.MAVLINK_SIGNATURE_BLOCK_LEN
+#: Frame bytes besides the payload: header and CRC.
+_V2_OVERHEAD = dialect.HEADER_LEN_V2 + 2
+_V1_OVERHEAD = dialect.HEADER_LEN_V1 + 2
+
+
 def signing_timestamp(unix_time_s: float) -> int:
     """MAVLink signing timestamp (10 us units since 2015-01-01) for a Unix time in s."""
     return max(0, int((unix_time_s - SIGNING_EPOCH_UNIX_S) * 100_000))
@@ -181,35 +189,56 @@ class MavCodec:
     # -- decode ----------------------------------------------------------------------------------
 
     def decode(self, data: bytes) -> list[Any]:
-        """The good MAVLink messages in one datagram; bad data is counted, never raised."""
+        """The good MAVLink messages in one datagram; bad data is counted, never raised.
+
+        A datagram holds whole frames, so it is split here by the frames' length bytes and each
+        frame goes to pymavlink's generated ``MAVLink.decode`` (CRC, signature, payload); the
+        byte-at-a-time stream parser is for serial links and costs a third more per frame.
+        """
         self.stats["datagrams"] += 1
-        mav = self.mav
-        try:
-            msgs = mav.parse_buffer(data)
-        except dialect.MAVError as exc:
-            # robust_parsing should make this impossible; keep the loop alive if it is not.
-            self._count_bad(str(exc), b"")
-            msgs = None
-        if mav.buf_len() > 0:
-            self.stats["truncated"] += 1
-        # Start every datagram clean: a frame never spans datagrams.
-        mav.buf = bytearray()
-        mav.buf_index = 0
-        mav.expected_length = dialect.HEADER_LEN_V1 + 2
-        mav.have_prefix_error = False
-        if not msgs:
-            return []
+        decode = self.mav.decode
         good: list[Any] = []
-        m: Any
-        for m in msgs:
+        i, end = 0, len(data)
+        while i < end:
+            magic = data[i]
+            if magic == _V2:
+                if end - i < 3:
+                    self.stats["truncated"] += 1
+                    break
+                iflags = data[i + 2]
+                size = _V2_OVERHEAD + data[i + 1] + (_SIG_LEN if iflags & _IFLAG_SIGNED else 0)
+            elif magic == _V1:
+                if end - i < 2:
+                    self.stats["truncated"] += 1
+                    break
+                iflags = 0
+                size = _V1_OVERHEAD + data[i + 1]
+            else:  # skip to the next start marker, one bad_prefix per run of garbage
+                j = i + 1
+                while j < end and data[j] != _V2 and data[j] != _V1:
+                    j += 1
+                self.stats["bad_prefix"] += 1
+                i = j
+                continue
+            if end - i < size:
+                self.stats["truncated"] += 1
+                break
+            frame = bytearray(data) if size == end else bytearray(data[i : i + size])
+            i += size
+            if iflags & ~_IFLAG_SIGNED:
+                self.stats["bad_flags"] += 1
+                continue
+            try:
+                m = decode(frame)
+            except dialect.MAVError as exc:
+                self._count_bad(str(exc.message), frame)
+                continue
             msg_id = m.get_msgId()
-            if msg_id == dialect.MAVLINK_MSG_ID_BAD_DATA:
-                self._count_bad(m.reason, m.data)
-            elif msg_id == dialect.MAVLINK_MSG_ID_UNKNOWN:
+            if msg_id == dialect.MAVLINK_MSG_ID_UNKNOWN:
                 self.stats["unknown_id"] += 1
-            else:
-                self._count_seq(m)
-                good.append(m)
+                continue
+            self._count_seq(m)
+            good.append(m)
         self.stats["frames_in"] += len(good)
         return good
 

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import logging
 import math
+import struct
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from onboard.errors import LinkError
 from onboard.impact import Flag
@@ -84,6 +86,20 @@ NAMED_FLOATS = {
 NAMED_INTS = ("IMPACT", "SOIL_CLS", "FLAGS", "MISSING")
 
 
+def _samples_offset() -> int:
+    """Byte offset of ``samples`` in the SOILPROBE_SAMPLE_BATCH payload (fields in wire order)."""
+    fmt = dialect.MAVLink_soilprobe_sample_batch_message.unpacker.format
+    head, sep, _ = fmt.partition(f"{MAX_SAMPLES_PER_BATCH}h")
+    if not sep or not fmt.endswith(sep):
+        raise ImportError(f"SOILPROBE_SAMPLE_BATCH: samples are not last on the wire ({fmt})")
+    return struct.calcsize(head)
+
+
+_SAMPLES_OFFSET = _samples_offset()
+_INT16_LE = np.dtype("<i2")
+_ZEROS = bytes(2 * MAX_SAMPLES_PER_BATCH)
+
+
 # -- sample batches ------------------------------------------------------------------------------
 
 
@@ -102,6 +118,23 @@ def batch_to_msg(codec: MavCodec, batch: SampleBatch, sensor_id: int = 0, flags:
     )  # fmt: skip
 
 
+def _counts(msg: Any, n: int) -> NDArray[np.int16]:
+    """The first ``n`` samples of a batch message, read from the received frame's bytes
+    (pymavlink has checked its CRC; MAVLink 2 cut the payload's trailing zero bytes, which are put
+    back); a message that was not received (encoded here) has only the decoded list."""
+    buf = getattr(msg, "_msgbuf", None)
+    if not buf or buf[0] != dialect.PROTOCOL_MARKER_V2:
+        return np.asarray(msg.samples[:n], dtype=np.int16)
+    start = dialect.HEADER_LEN_V2 + _SAMPLES_OFFSET
+    missing = _SAMPLES_OFFSET + 2 * n - buf[1]  # buf[1]: the payload length on the wire
+    if missing <= 0:
+        return np.frombuffer(buf, _INT16_LE, n, start)
+    present = max(0, 2 * n - missing)  # all zero: the cut reached into the fields before
+    padded = buf[start : start + present]
+    padded.extend(_ZEROS[: 2 * n - present])
+    return np.frombuffer(padded, _INT16_LE)
+
+
 def msg_to_batch(msg: Any, recv_time_s: float, system_id: int) -> SampleBatch:
     """SampleBatch of a SOILPROBE_SAMPLE_BATCH; LinkError if its count, rate or scale is invalid."""
     n = int(msg.count)
@@ -112,15 +145,7 @@ def msg_to_batch(msg: Any, recv_time_s: float, system_id: int) -> SampleBatch:
         raise LinkError(f"SOILPROBE_SAMPLE_BATCH.rate: must be > 0 Hz, got {rate}")
     if not (math.isfinite(scale) and scale != 0):
         raise LinkError(f"SOILPROBE_SAMPLE_BATCH.scale: must be finite and non-zero, got {scale}")
-    return SampleBatch(
-        t_first_us=int(msg.time_usec),
-        seq=int(msg.seq),
-        rate_hz=rate,
-        scale_mps2=scale,
-        counts=np.asarray(msg.samples[:n], dtype=np.int16),
-        recv_time_s=recv_time_s,
-        system_id=system_id,
-    )
+    return SampleBatch(msg.time_usec, msg.seq, rate, scale, _counts(msg, n), recv_time_s, system_id)
 
 
 # -- soil reports --------------------------------------------------------------------------------

@@ -70,6 +70,7 @@ class UdpTransport:
             self._sock.close()
             raise LinkError(f"cannot open UDP socket on {bind}: {exc}") from exc
         self._closed = False
+        self._timeout_s: float | None = None  # the socket's: None blocks (Python's default)
 
     def _set_rcvbuf(self, nbytes: int) -> None:
         force = getattr(socket, "SO_RCVBUFFORCE", None)
@@ -118,18 +119,23 @@ class UdpTransport:
         """One datagram and its sender, or None after ``timeout_s`` (s) without one."""
         if self._closed:
             raise LinkError("recv on a closed UDP transport")
+        timeout_s = max(0.0, timeout_s)
         try:
-            self._sock.settimeout(max(0.0, timeout_s))
+            if timeout_s != self._timeout_s:  # settimeout is a system call: only on a change
+                self._sock.settimeout(timeout_s)
+                self._timeout_s = timeout_s
             data, raw_addr = self._sock.recvfrom(_MAX_DATAGRAM)
         except (TimeoutError, BlockingIOError):  # timeout_s == 0 makes the socket non-blocking
             return None
         except OSError as exc:  # e.g. ICMP port unreachable reported on Linux
             _log_error(self.stats, "recv_errors", "UDP receive", exc)
             return None
-        addr: Addr = (str(raw_addr[0]), int(raw_addr[1]))
         self.stats["received"] += 1
-        self._remember(addr)
-        return data, addr
+        peer = self.last_peer
+        if peer is None or raw_addr != peer:
+            peer = (str(raw_addr[0]), int(raw_addr[1]))
+            self._remember(peer)
+        return data, peer
 
     def _remember(self, addr: Addr) -> None:
         self.last_peer = addr

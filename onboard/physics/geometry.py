@@ -83,45 +83,38 @@ class Constants:
                    v2c, f2c)
 
 
-Poly = list[float]  # coefficients in ascending powers of u = Z - Lc
-
-
-def _pmul(a: Poly, b: Poly) -> Poly:
-    out = [0.0] * (len(a) + len(b) - 1)
-    for i, x in enumerate(a):
-        for j, y in enumerate(b):
-            out[i + j] += x * y
-    return out
-
-
-def _padd(*ps: Poly) -> Poly:
-    out = [0.0] * max(len(p) for p in ps)
-    for p in ps:
-        for i, x in enumerate(p):
-            out[i] += x
-    return out
+def _lin_quad(e0: float, e1: float, c0: float, c1: float, c2: float
+              ) -> tuple[float, float, float, float]:
+    """(e0 + e1 u)(c0 + c1 u + c2 u^2), coefficients in ascending powers of u."""
+    return e0 * c0, e0 * c1 + e1 * c0, e0 * c2 + e1 * c1, e1 * c2
 
 
 def _stage2_polynomials(rp: float, lc: float, q: float, k: float, ar: float, a3z: float
                         ) -> tuple[tuple[float, float, float, float], tuple[float, float, float]]:
     """V_BCDG2 (A3) as a cubic and F_BCDG2 + F_DFG2 (A5 + A6) as a quadratic in u = Z - Lc, from the
-    points of A3 (each linear in Z): r_beta, Z3 (rim C), r_beta1, Z1 (point D), L_HI."""
-    r_b, z3 = [ar * lc, ar], [a3z * lc, a3z]
-    r_b1, z1, l_hi = [rp, k], [lc, 1.0 - 1.0 / q], [0.0, (1.0 - q) / q]
+    points of A3, each linear in u: r_beta = ar (Lc + u), Z3 = a3z (Lc + u) (rim C),
+    r_beta1 = rp + k u, Z1 = Lc + (1 - 1/q) u (point D), L_HI = (1 - q)/q u. Plain scalar arithmetic:
+    it runs once per trial beta of the inversion."""
     p3 = math.pi / 3.0
-    cone = _pmul(z3, _pmul(r_b, r_b))
-    frustum = _pmul(_padd(z1, [-x for x in z3]),
-                    _padd(_pmul(r_b, r_b), _pmul(r_b1, r_b1), _pmul(r_b, r_b1)))
-    ring = _pmul(l_hi, _padd([rp * rp], _pmul(r_b1, r_b1), _pmul([rp], r_b1)))
-    vol = [p3 * x for x in _padd(cone, frustum, ring, [-lc * rp * rp])]
-    dfg = _padd([p3 * x for x in _pmul([0.0, 1.0], _padd([rp * rp], _pmul([rp], r_b1),
-                                                          _pmul(r_b1, r_b1)))],
-                [0.0, -math.pi * rp * rp])
-    total = _padd(vol, dfg)
-    flux = [i * total[i] for i in range(1, len(total))]  # d/du = d/dZ
-    vol += [0.0] * (4 - len(vol))
-    flux += [0.0] * (3 - len(flux))
-    return (vol[3], vol[2], vol[1], vol[0]), (flux[2], flux[1], flux[0])
+    a0, a1 = ar * lc, ar  # r_beta
+    g0, g1 = a3z * lc, a3z  # Z3
+    # cone BC: Z3 r_beta^2
+    cone = _lin_quad(g0, g1, a0 * a0, 2 * a0 * a1, a1 * a1)
+    # frustum CD: (Z1 - Z3)(r_beta^2 + r_beta1^2 + r_beta r_beta1)
+    frustum = _lin_quad(lc - g0, (1.0 - 1.0 / q) - g1,
+                        a0 * a0 + rp * rp + a0 * rp,
+                        2 * a0 * a1 + 2 * rp * k + a0 * k + a1 * rp,
+                        a1 * a1 + k * k + a1 * k)
+    # ring DG: L_HI (rp^2 + r_beta1^2 + rp r_beta1) = L_HI (3 rp^2 + 3 rp k u + k^2 u^2)
+    ring = _lin_quad(0.0, (1.0 - q) / q, 3 * rp * rp, 3 * rp * k, k * k)
+    vol = [p3 * (x + y + z) for x, y, z in zip(cone, frustum, ring, strict=True)]
+    vol[0] -= p3 * lc * rp * rp
+    # DFG: u (pi/3)(rp^2 + rp r_beta1 + r_beta1^2) - pi rp^2 u, the soil left behind
+    dfg = _lin_quad(0.0, 1.0, p3 * 3 * rp * rp, p3 * 3 * rp * k, p3 * k * k)
+    total = [v + d for v, d in zip(vol, dfg, strict=True)]
+    total[1] -= math.pi * rp * rp
+    # F = d(V + V_DFG)/du = d/dZ
+    return (vol[3], vol[2], vol[1], vol[0]), (3 * total[3], 2 * total[2], total[1])
 
 
 @dataclass(frozen=True, slots=True)

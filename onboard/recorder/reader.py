@@ -21,7 +21,7 @@ from onboard.errors import RecordingError
 from onboard.recorder import topics
 from onboard.recorder.record import LogLine
 from onboard.report import SoilReport
-from onboard.samples import SampleBatch
+from onboard.samples import SampleBatch, batches_to_arrays
 
 FloatArray = NDArray[np.float64]
 
@@ -57,8 +57,7 @@ class RecordingContents:
         ordered = [seen[k] for k in sorted(seen)]
         if not ordered:
             return np.empty(0), np.empty(0)
-        t = np.concatenate([b.t_s for b in ordered])
-        a = np.concatenate([b.accel_mps2 for b in ordered])
+        t, a = batches_to_arrays(ordered)
         keep = np.concatenate([[True], np.diff(t) > 0])  # overlapping batches: keep the first
         return t[keep], a[keep]
 

@@ -11,7 +11,6 @@ reason. Every structure is bounded: the window, the set of recent seqs.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 
 from onboard.errors import ConfigError
@@ -74,8 +73,10 @@ class Ingest:
         self._pending: dict[int, SampleBatch] = {}
         self._end_us: float | None = None  # sensor time just after the last released sample
         self._rate_hz = math.nan
-        self._recent: deque[int] = deque(maxlen=_RECENT)
-        self._recent_set: set[int] = set()
+        # seq -> when it was last seen (count of seqs seen): seen among the last _RECENT or not
+        self._seen_at = [-_RECENT] * SEQ_MOD
+        self._seen = 0
+        self._checked: tuple[float, float] | None = None  # (rate, scale) of the last that passed
         self._late_run = 0  # consecutive batches too late to place (many: a restart)
         self._back_run = 0  # consecutive batches going back in time (many: a clock step)
 
@@ -87,11 +88,13 @@ class Ingest:
     def push(self, batch: SampleBatch, resync: bool = False) -> list[SampleBatch]:
         """Take one batch (``resync``: the board set TIME_RESYNC); return the batches released."""
         cfg = self.config
-        if not (math.isfinite(batch.rate_hz) and cfg.min_rate_hz <= batch.rate_hz <= cfg.max_rate_hz):
-            return self._drop("bad_rate")
-        s = batch.scale_mps2
-        if not (math.isfinite(s) and cfg.min_abs_scale_mps2 <= abs(s) <= cfg.max_abs_scale_mps2):
-            return self._drop("bad_scale")
+        rate, s = batch.rate_hz, batch.scale_mps2
+        if (rate, s) != self._checked:
+            if not (math.isfinite(rate) and cfg.min_rate_hz <= rate <= cfg.max_rate_hz):
+                return self._drop("bad_rate")
+            if not (math.isfinite(s) and cfg.min_abs_scale_mps2 <= abs(s) <= cfg.max_abs_scale_mps2):
+                return self._drop("bad_scale")
+            self._checked = (rate, s)
         seq = batch.seq % SEQ_MOD
         if resync:
             out = self._release_all()
@@ -100,9 +103,13 @@ class Ingest:
         if self._expected is None:
             self._restart(seq)
         assert self._expected is not None
+        if seq == self._expected and not self._pending:  # the usual case: next in line
+            self._late_run = 0
+            self._expected = (seq + 1) % SEQ_MOD
+            return self._release(batch, resync=False)
         ahead = (seq - self._expected) % SEQ_MOD
         behind = ahead >= SEQ_MOD // 2
-        if seq in self._pending or (behind and seq in self._recent_set):
+        if seq in self._pending or (behind and self._seen - self._seen_at[seq] < _RECENT):
             return self._drop("duplicate")
         if behind:
             self._late_run += 1
@@ -166,10 +173,8 @@ class Ingest:
         return out
 
     def _remember(self, seq: int) -> None:
-        if len(self._recent) == self._recent.maxlen:
-            self._recent_set.discard(self._recent[0])
-        self._recent.append(seq)
-        self._recent_set.add(seq)
+        self._seen += 1
+        self._seen_at[seq] = self._seen
 
     def _release(self, b: SampleBatch, resync: bool) -> list[SampleBatch]:
         n = int(b.counts.size)

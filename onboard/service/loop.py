@@ -38,6 +38,7 @@ _MAX_DRAIN = 512  # datagrams read from one link per step before looking at the 
 _SEV = {"info": int(dialect.MAV_SEVERITY_INFO), "warning": int(dialect.MAV_SEVERITY_WARNING),
         "error": int(dialect.MAV_SEVERITY_ERROR)}  # fmt: skip
 _REFUSED_TEXT_PERIOD_S = 5.0
+_BATCH_MSG = dialect.MAVLink_soilprobe_sample_batch_message
 _CODEC_DROPS = ("bad_prefix", "bad_crc", "bad_length", "bad_flags", "bad_payload", "bad_signature",
                 "unsigned", "truncated", "bad_other")  # fmt: skip
 DIALECT_VERSION = (f"soilprobe crc {dialect.MAVLink_soilprobe_sample_batch_message.crc_extra}/"
@@ -137,32 +138,38 @@ class ServiceLoop:
         """Run ``fn``; an error is logged with its context and counted, and the loop goes on."""
         try:
             fn()
-        except SoilprobeError as e:
-            self.stats.dispatch_errors += 1
-            log.warning("%s: %s", what, e)
-        except Exception:
-            self.stats.dispatch_errors += 1
-            log.exception("%s failed", what)
+        except Exception as exc:  # the one place that logs and carries on
+            self._failed(what, exc)
+
+    def _failed(self, what: str, exc: Exception) -> None:
+        self.stats.dispatch_errors += 1
+        if isinstance(exc, SoilprobeError):
+            log.warning("%s: %s", what, exc)
+        else:
+            log.error("%s failed", what, exc_info=exc)
 
     def _dispatch(self, data: bytes, addr: Addr, probe: bool) -> None:
-        def work() -> None:
+        # Inline rather than through _guarded: this runs once per datagram, tens of thousands a second.
+        try:
             if probe:
                 self.stats.datagrams_probe += 1
                 codec = self.links.probe_codec
             else:
                 self.stats.datagrams_gcs += 1
                 codec = self.links.gcs_codec
-            now = self.clock()
-            for msg in codec.decode(data):
-                from_probe = probe and (not self.links.shared or self._is_probe_msg(msg))
-                if from_probe:
-                    self._on_probe(msg, addr, now)
-                else:
-                    self._on_gcs(msg, addr, now)
+            msgs = codec.decode(data)
+            if msgs:
+                now = self.clock()
+                shared = self.links.shared
+                for msg in msgs:
+                    if probe and (not shared or self._is_probe_msg(msg)):
+                        self._on_probe(msg, addr, now)
+                    else:
+                        self._on_gcs(msg, addr, now)
             if not probe or self.links.shared:
                 self._count_refused()
-
-        self._guarded(f"datagram from {addr[0]}:{addr[1]}", work)
+        except Exception as exc:  # logged and counted in _failed
+            self._failed(f"datagram from {addr[0]}:{addr[1]}", exc)
 
     @staticmethod
     def _is_probe_msg(msg: Any) -> bool:
@@ -172,15 +179,17 @@ class ServiceLoop:
     # -- the probe link --------------------------------------------------------------------------
 
     def _on_probe(self, msg: Any, addr: Addr, now: float) -> None:
-        kind = msg.get_type()
         self._last_probe_s = now
-        if msg.get_srcComponent() == COMPID_BOARD or kind == "SOILPROBE_SAMPLE_BATCH":
+        if type(msg) is _BATCH_MSG:  # the hot path: tens of thousands a second
             self.links.board_addr = addr
-        if kind == "SOILPROBE_SAMPLE_BATCH":
-            self._submit(self.stream.on_batch(msg, now), now)
-        elif kind == "HIGHRES_IMU":
+            self.stream.on_batch(msg, now)
+            return
+        kind = msg.get_type()
+        if msg.get_srcComponent() == COMPID_BOARD:
+            self.links.board_addr = addr
+        if kind == "HIGHRES_IMU":
             self.stats.highres_imu += 1
-            self._submit(self.stream.on_imu(msg, now), now)
+            self.stream.on_imu(msg, now)
         elif kind == "COMMAND_ACK" and not self.links.shared:
             self.links.forward_to_gcs(msg)
             self.stats.acks_forwarded += 1

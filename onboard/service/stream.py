@@ -22,7 +22,7 @@ from onboard.impact import Impact
 from onboard.link.dialect import soilprobe as dialect
 from onboard.link.imu import HighresImuAssembler
 from onboard.link.messages import msg_to_batch
-from onboard.samples import SampleBatch
+from onboard.samples import SampleBatch, batches_to_arrays
 from onboard.service.ingest import Ingest, IngestConfig
 from onboard.service.params import Settings
 
@@ -67,29 +67,31 @@ class SampleStream:
     def collecting(self) -> bool:
         return self.detector.collecting
 
-    def on_batch(self, msg: Any, now: float) -> list[ClosedImpact]:
-        """A SOILPROBE_SAMPLE_BATCH (other sensors' and invalid ones are dropped and counted)."""
-        if not self._take("batch") or not self._from_probe(msg):
-            return []
-        if int(msg.sensor_id) != self.sensor_id:
+    def on_batch(self, msg: Any, now: float) -> None:
+        """A SOILPROBE_SAMPLE_BATCH (other sensors' and invalid ones are dropped and counted). Its
+        samples reach the detector at the next :meth:`poll`, with every batch of the loop
+        iteration at once."""
+        # the checks inline first: this runs for every frame
+        if self.source != "batch" and not self._take("batch"):
+            return
+        if msg.get_srcSystem() != self.system_id and not self._from_probe(msg):
+            return
+        if msg.sensor_id != self.sensor_id:
             self._drop("other_sensor")
-            return []
+            return
         try:
-            batch = msg_to_batch(msg, now, msg.get_srcSystem())
+            batch = msg_to_batch(msg, now, self.system_id or 0)
         except LinkError:
             self._drop("invalid_batch")
-            return []
-        # held until poll(): the detector then takes every batch of a loop iteration at once
-        self._pending += self.ingest.push(batch, resync=bool(int(msg.flags) & _TIME_RESYNC))
-        return []
+            return
+        self._pending += self.ingest.push(batch, resync=bool(msg.flags & _TIME_RESYNC))
 
-    def on_imu(self, msg: Any, now: float) -> list[ClosedImpact]:
-        """A HIGHRES_IMU (one sample of the configured axis and instance)."""
+    def on_imu(self, msg: Any, now: float) -> None:
+        """A HIGHRES_IMU (one sample of the configured axis and instance); see :meth:`on_batch`."""
         if not self._take("highres_imu") or not self._from_probe(msg):
-            return []
+            return
         for b in self.imu.push(msg, now):
             self._pending += self.ingest.push(b)
-        return []
 
     def poll(self, now: float) -> list[ClosedImpact]:
         """Feed the detector with the batches released since the last poll (those behind a gap
@@ -107,6 +109,8 @@ class SampleStream:
             self.detector.config = settings.detector
 
     def _take(self, source: str) -> bool:
+        if self.source == source:
+            return True
         if self.source is None:
             self.source = source
             log.info("sample source: %s", source)
@@ -116,7 +120,7 @@ class SampleStream:
         return True
 
     def _from_probe(self, msg: Any) -> bool:
-        sysid = int(msg.get_srcSystem())
+        sysid = msg.get_srcSystem()
         if self.system_id is None:
             self.system_id = sysid
             log.info("probe system id: %d", sysid)
@@ -133,8 +137,7 @@ class SampleStream:
         if not batches:
             return []
         self.ring.extend(batches)
-        t = np.concatenate([b.t_s for b in batches])
-        a = np.concatenate([b.accel_mps2 for b in batches])
+        t, a = batches_to_arrays(batches)
         if t[0] <= self._last_t:  # the stream restarted its clock: a fresh detector
             log.warning("sample time went back %.3f s: restarting detection", self._last_t - t[0])
             self.detector = ImpactDetector(self.settings.detector, self._next_impact_id)
