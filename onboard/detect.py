@@ -197,6 +197,10 @@ class ImpactDetector:
         t = np.concatenate([b[0] for b in self._blocks])
         a = np.concatenate([b[1] for b in self._blocks])
         assert self._armed_at is not None
+        # exactly pre_s before the trigger: the history kept is whole blocks, and how the stream
+        # was cut into blocks must not change what the analysis sees
+        first = int(np.searchsorted(t, self._armed_at - self.config.pre_s))
+        t, a = t[first:], a[first:]
         i_trig = int(np.searchsorted(t, self._armed_at))
         rest_from = self._rest_since if (self._rest_since is not None and not no_rest) else t[-1]
         i_stop = min(int(np.searchsorted(t, rest_from)), t.size - 1)

@@ -88,3 +88,24 @@ def test_config_refuses_bad_values() -> None:
     from onboard.errors import ConfigError
     with pytest.raises(ConfigError, match="trigger_g"):
         DetectorConfig(trigger_g=-1.0)
+
+
+def test_the_impact_does_not_depend_on_how_the_stream_is_cut_into_blocks() -> None:
+    """Live, a loop iteration feeds whatever arrived; a file goes in 4096-sample blocks. The
+    impact the analysis gets (window, trigger, stop) must be the same either way."""
+    tr = synthesize(get_preset("gravel"), PROBE, 6.0, seed=4, pre_s=0.3)
+    cfg = DetectorConfig()
+    ref = detect_impacts(tr.t_s, tr.accel_mps2, cfg, block=4096)
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        det = ImpactDetector(cfg)
+        got = []
+        i = 0
+        while i < tr.t_s.size:
+            n = int(rng.choice([1, 115, 230, 1000]))
+            got += det.push(tr.t_s[i:i + n], tr.accel_mps2[i:i + n])
+            i += n
+        assert len(got) == len(ref) == 1
+        a, b = got[0], ref[0]
+        assert (a.i_contact, a.i_stop) == (b.i_contact, b.i_stop)
+        assert np.array_equal(a.t_s, b.t_s) and np.array_equal(a.accel_mps2, b.accel_mps2)

@@ -26,8 +26,9 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize_scalar
 
 from onboard.analysis.fitdata import FitData
-from onboard.analysis.linsolve import LinearSolution, Tie, solve_bounded
-from onboard.physics.force import force_basis, force_basis_slope
+from onboard.analysis.linsolve import LinearSolution, Tie, solve_bounded, solve_normal
+from onboard.analysis.normal import NormalSums
+from onboard.physics.force import force_basis
 from onboard.physics.geometry import Constants, geometry_sorted
 from onboard.physics.params import Probe
 from onboard.units import RHO_SOLID_KGM3
@@ -76,10 +77,20 @@ class BetaFit:
 
 @dataclass(frozen=True, slots=True)
 class _Normal:
-    g: FloatArray
-    h: FloatArray
-    b: FloatArray
-    bz: FloatArray | None
+    """Normal equations at one beta: B^T W B and B^T W y (``g6``, ``h6``) of [B | dB/dz]; the
+    contact shift is free in the solve if ``with_shift``."""
+
+    g6: FloatArray
+    h6: FloatArray
+    with_shift: bool
+
+    @property
+    def g(self) -> FloatArray:
+        return self.g6[:3, :3]
+
+    @property
+    def h(self) -> FloatArray:
+        return self.h6[:3]
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,44 +123,52 @@ class _Problem:
         self.w = data.weight
         self.y = data.accel_mps2
         self.yy = float(self.y @ (self.w * self.y))
-        self.a_tilde = data.a_smooth_mps2
+        self._a_tilde = data.a_smooth_mps2
+        self._sums: NormalSums | None = None  # for the current data and a_tilde
         self.n_evals = 0
         self._layouts: dict[tuple[StrengthLaw, bool], tuple[list[int], FloatArray, FloatArray]] = {}
 
-    def basis(self, beta: float, a_tilde: FloatArray | None = None,
-              k: Constants | None = None) -> FloatArray:
-        return self._basis(beta, a_tilde, k, False)[0]
-
-    def _basis(self, beta: float, a_tilde: FloatArray | None, k: Constants | None,
-               with_slope: bool) -> tuple[FloatArray, FloatArray | None]:
+    def basis(self, beta: float) -> FloatArray:
+        """B at beta, explicitly (n x 3, per unit probe mass): for the model, not the search."""
         d = self.data
-        k = k if k is not None else Constants.of(self.probe, beta)
-        geom, slope = geometry_sorted(d.depth_m, k, with_slope)
-        dvdt = self.g - (self.a_tilde if a_tilde is None else a_tilde)
+        k = Constants.of(self.probe, beta)
+        geom, _ = geometry_sorted(d.depth_m, k)
         self.n_evals += 1
-        mp = self.probe.mass_kg
-        b = force_basis(d.depth_m, d.v_mps, dvdt, self.probe, beta, self.g, geom) / mp
-        if slope is None:
-            return b, None
-        return b, force_basis_slope(d.depth_m, d.v_mps, dvdt, self.probe, self.g, geom, slope) / mp
+        return force_basis(d.depth_m, d.v_mps, self.g - self._a_tilde, self.probe, beta, self.g,
+                           geom) / self.probe.mass_kg  # fmt: skip
+
+    @property
+    def a_tilde(self) -> FloatArray:
+        """The specific force (m/s^2) the added-mass term uses, dv/dt = g - a_tilde."""
+        return self._a_tilde
+
+    @a_tilde.setter
+    def a_tilde(self, value: FloatArray) -> None:
+        self._a_tilde = value
+        self._sums = None
 
     def shift_contact(self, c_m: float) -> None:
         """Move the contact c_m deeper along the measured path (the data's depth origin)."""
         d = self.data
         self.data = FitData(d.t_s, d.depth_m - c_m, d.v_mps, d.accel_mps2, d.weight, d.a_smooth_mps2)
+        self._sums = None
 
     def normal(self, beta: float, with_shift: bool = False) -> _Normal:
         """Normal equations at beta; with the depth derivative of the basis for the contact shift."""
-        b, bz = self._basis(beta, None, None, with_shift)
-        bw = b * self.w[:, None]
-        return _Normal(b.T @ bw, bw.T @ self.y, b, bz)
+        if self._sums is None:
+            d = self.data
+            self._sums = NormalSums(d.depth_m, d.v_mps, self.g - self._a_tilde, self.w, self.y,
+                                    self.probe, self.g)  # fmt: skip
+        self.n_evals += 1
+        g6, h6 = self._sums.normal(Constants.of(self.probe, beta))
+        return _Normal(g6, h6, with_shift)
 
     def solve(self, beta: float, law: StrengthLaw, nrm: _Normal, exact: bool = True,
               with_cov: bool = False) -> BetaFit:
         """Linear solve at beta. If the normal equations carry dB/dz, solve once more with the contact
         shift c as a fourth unknown (model B x - c dB/dz x, the first-order effect of a depth offset c,
         bounded by SHIFT_MAX_M)."""
-        if nrm.bz is None:
+        if not nrm.with_shift:
             return self._solve(beta, law, nrm.g, nrm.h, None, exact, with_cov)
         # d(model)/dz at the linear solution without the shift (unbounded: it only sets the direction
         # in which a depth offset moves the model)
@@ -160,19 +179,17 @@ class _Problem:
             hh = nrm.h[idx] - x0[0] * nrm.g[idx, 0]
         else:
             hh = nrm.h[idx]
-        try:
-            x0[idx] = np.linalg.solve(nrm.g[idx][:, idx], hh)
-        except np.linalg.LinAlgError:
-            x0[idx] = self._solve(beta, law, nrm.g, nrm.h, None, exact, False).x[idx]
+        xs = solve_normal(nrm.g[idx][:, idx], hh)
+        x0[idx] = xs if xs is not None else self._solve(beta, law, nrm.g, nrm.h, None, exact,
+                                                        False).x[idx]
         first = BetaFit(beta, math.nan, x0, _NO_COV)
-        u = nrm.bz @ first.x
-        uw = u * self.w
-        gu = nrm.b.T @ uw
+        # the shift column is u = (dB/dz) x0: its sums follow from those of [B | dB/dz]
+        gu = nrm.g6[:3, 3:] @ x0
         g4 = np.zeros((4, 4))
         g4[:3, :3] = nrm.g
         g4[:3, 3] = g4[3, :3] = -gu
-        g4[3, 3] = float(u @ uw)
-        h4 = np.append(nrm.h, -float(uw @ self.y))
+        g4[3, 3] = float(x0 @ nrm.g6[3:, 3:] @ x0)
+        h4 = np.append(nrm.h, -float(nrm.h6[3:] @ x0))
         return self._solve(beta, law, g4, h4, first, exact, with_cov)
 
     def _layout(self, law: StrengthLaw, shift: bool) -> tuple[list[int], FloatArray, FloatArray]:

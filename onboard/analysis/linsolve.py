@@ -1,19 +1,20 @@
 """Small linearly constrained least squares on normal equations (2-4 unknowns), for the inversion.
 
-The problem is chi2(x) = yy - 2 x.h + x.G.x with box bounds and optional ties x[j] <= ratio x[i].
-Unknowns are few, so the active set is searched exhaustively (smallest sets first) and the first
-feasible point that satisfies the KKT conditions is the optimum of this convex problem. Everything is
-plain Python on tiny lists: numpy's per-call overhead would dominate at this size.
+The problem is chi2(x) = yy - 2 x.h + x.G.x with box bounds and at most one tie x[j] <= ratio x[i].
+Unknowns are few, so every face of the feasible set (each unknown free or at one of its bounds, the
+tie active or not) is solved at once in one stacked solve, and the lowest feasible face minimiser is the
+optimum of this convex problem: no iteration, no tolerance to tune.
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg.lapack import dposv as _dposv
 
 FloatArray = NDArray[np.float64]
 Matrix = list[list[float]]
@@ -37,27 +38,16 @@ class LinearSolution:
     reduced_hessian: FloatArray  # T^T G T (its inverse times sigma^2 is the covariance of phi)
 
 
-def _gauss(a: Matrix, b: list[float]) -> list[float] | None:
-    """Solve a x = b by Gaussian elimination with partial pivoting; None if singular."""
-    n = len(b)
-    m = [row[:] + [b[i]] for i, row in enumerate(a)]
-    for c in range(n):
-        p = max(range(c, n), key=lambda r: abs(m[r][c]))
-        if abs(m[p][c]) < 1e-300:
-            return None
-        m[c], m[p] = m[p], m[c]
-        piv = m[c][c]
-        for r in range(c + 1, n):
-            f = m[r][c] / piv
-            if f:
-                row_r, row_c = m[r], m[c]
-                for k in range(c, n + 1):
-                    row_r[k] -= f * row_c[k]
-    x = [0.0] * n
-    for r in range(n - 1, -1, -1):
-        s = m[r][n] - sum(m[r][k] * x[k] for k in range(r + 1, n))
-        x[r] = s / m[r][r]
-    return x
+def solve_normal(g: FloatArray, h: FloatArray) -> FloatArray | None:
+    """G x = h for a symmetric G (normal equations): Cholesky (LAPACK dposv, a fifth of the cost of
+    np.linalg.solve at this size), LU where G is not positive definite; None if G is singular."""
+    _, x, info = _dposv(g, h)
+    if info == 0:
+        return np.asarray(x, dtype=np.float64)
+    try:
+        return np.asarray(np.linalg.solve(g, h), dtype=np.float64)
+    except np.linalg.LinAlgError:
+        return None
 
 
 def solve_bounded(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: FloatArray,
@@ -68,10 +58,7 @@ def solve_bounded(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: F
     a feasible point whose chi2 is an upper bound, enough for bracketing a search.
     """
     n = h.size
-    try:
-        xu: FloatArray | None = np.asarray(np.linalg.solve(g, h), dtype=np.float64)
-    except np.linalg.LinAlgError:
-        xu = None
+    xu = solve_normal(g, h)
     if xu is not None and bool((xu >= lo).all()) and bool((xu <= hi).all()) and all(
             xu[tc.j] <= tc.ratio * xu[tc.i] for tc in ties):
         # at the unconstrained minimum G x = h, so chi2 = yy - x.h
@@ -82,92 +69,44 @@ def solve_bounded(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: F
             xc[tc.j] = min(xc[tc.j], tc.ratio * xc[tc.i])
         return LinearSolution(xc, float(yy - 2 * xc @ h + xc @ g @ xc), (), np.zeros((n, 0)),
                               np.zeros((0, 0)))
-    gl: Matrix = g.tolist()
-    hl: list[float] = h.tolist()
-    lol: list[float] = lo.tolist()
-    hil: list[float] = hi.tolist()
-    cons: list[tuple[str, int]] = [("lo", k) for k in range(n) if math.isfinite(lol[k])]
-    cons += [("hi", k) for k in range(n) if math.isfinite(hil[k])]
-    cons += [("tie", m) for m in range(len(ties))]
+    if xu is not None:
+        sol = _violated_face(g, h, yy, lo, hi, ties, xu)
+        if sol is not None:
+            return sol
+    return _best_face(g, h, yy, lo, hi, ties)
 
-    def chi2_of(x: list[float]) -> float:
-        quad = sum(x[i] * sum(gl[i][j] * x[j] for j in range(n)) for i in range(n))
-        return yy - 2.0 * sum(x[i] * hl[i] for i in range(n)) + quad
 
-    def feasible(x: list[float]) -> bool:
-        for k in range(n):
-            if x[k] < lol[k] - 1e-9 * (1 + abs(lol[k])) or x[k] > hil[k] + 1e-9 * (1 + abs(hil[k])):
-                return False
-        return all(x[tc.j] <= tc.ratio * x[tc.i] * (1 + 1e-9) + 1e-12 for tc in ties)
-
-    def normal(c: tuple[str, int]) -> list[float]:
-        e = [0.0] * n
-        kind, k = c
-        if kind == "lo":
-            e[k] = -1.0
-        elif kind == "hi":
-            e[k] = 1.0
-        else:
-            e[ties[k].j], e[ties[k].i] = 1.0, -ties[k].ratio
-        return e
-
-    def kkt(x: list[float], active: tuple[tuple[str, int], ...]) -> bool:
-        """grad chi2 + sum lambda_c normal_c = 0 with every lambda_c >= 0? (pure Python)"""
-        if not active:
-            return True
-        grad = [2.0 * (sum(gl[i][j] * x[j] for j in range(n)) - hl[i]) for i in range(n)]
-        nms = [normal(c) for c in active]
-        m = len(nms)
-        ntn = [[sum(nms[a][i] * nms[b][i] for i in range(n)) for b in range(m)] for a in range(m)]
-        rhs = [-sum(nms[a][i] * grad[i] for i in range(n)) for a in range(m)]
-        lam = _gauss(ntn, rhs)
-        if lam is None:
-            return False
-        scale = 1e-7 * (1.0 + max(abs(v) for v in grad))
-        resid = max(abs(grad[i] + sum(lam[a] * nms[a][i] for a in range(m))) for i in range(n))
-        return min(lam) >= -scale and resid <= 10 * scale
-
-    def value(c: tuple[str, int], x: list[float]) -> float:
-        kind, k = c
-        if kind == "lo":
-            return lol[k] - x[k]
-        if kind == "hi":
-            return x[k] - hil[k]
-        tc = ties[k]
-        return x[tc.j] - tc.ratio * x[tc.i]
-
-    # Active sets to try: none first, then those made of constraints the unconstrained minimiser
-    # violates (almost always where the optimum lies), then every other, smallest first.
-    x_free, a_free = _solve_face(gl, hl, _eye(n), [0.0] * n)
-    if x_free is not None and feasible(x_free):
-        return _result(x_free, chi2_of(x_free), tuple(range(n)), _eye(n), a_free)
-    violated = [c for c in cons if x_free is None or value(c, x_free) > 0]
-    others = [c for c in cons if c not in violated]
-    fallback: tuple[float, list[float], tuple[int, ...], Matrix, Matrix] | None = None
-    tried: set[tuple[tuple[str, int], ...]] = set()
-    for pool in (violated, violated + others):
-        for size in range(1, n + 1):
-            for active in itertools.combinations(pool, size):
-                key = tuple(sorted(active))
-                if key in tried:
-                    continue
-                tried.add(key)
-                built = _affine(n, active, lol, hil, ties)
-                if built is None:
-                    continue
-                t, x0, free = built
-                x, a = _solve_face(gl, hl, t, x0)
-                if x is None or not feasible(x):
-                    continue
-                chi2 = chi2_of(x)
-                if kkt(x, active):
-                    return _result(x, chi2, free, t, a)
-                if fallback is None or chi2 < fallback[0]:
-                    fallback = (chi2, x, free, t, a)
-    if fallback is not None:
-        return _result(fallback[1], fallback[0], fallback[2], fallback[3], fallback[4])
-    x = [min(max(0.0, lol[k]), hil[k]) for k in range(n)]
-    return _result(x, chi2_of(x), (), [[] for _ in range(n)], [])
+def _violated_face(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: FloatArray,
+                   ties: tuple[Tie, ...], xu: FloatArray) -> LinearSolution | None:
+    """The usual answer, checked: the unknowns the unconstrained minimiser ``xu`` puts out of their
+    box held at those bounds, the rest solved. It is the optimum if it is feasible and the gradient
+    pushes every held unknown outward (KKT); None otherwise, or if a tie is involved."""
+    below, above = xu < lo, xu > hi
+    held = below | above
+    if ties and any(xu[tc.j] > tc.ratio * xu[tc.i] for tc in ties):
+        return None
+    free = np.flatnonzero(~held)
+    x = np.where(below, lo, np.where(above, hi, 0.0))
+    if free.size:
+        gf = g[np.ix_(free, free)]
+        xf = solve_normal(gf, h[free] - g[free] @ x)
+        if xf is None:
+            return None
+        x[free] = xf
+    tol = 1e-9 * (1 + np.abs(x))
+    if not (bool((x >= lo - tol).all()) and bool((x <= hi + tol).all())
+            and all(x[tc.j] <= tc.ratio * x[tc.i] * (1 + 1e-9) + 1e-12 for tc in ties)):
+        return None
+    grad = g @ x - h  # half the gradient of chi2
+    scale = 1e-9 * (1.0 + float(np.max(np.abs(g @ np.abs(x)) + np.abs(h))))
+    if bool((grad[below] < -scale).any()) or bool((grad[above] > scale).any()):
+        return None
+    if ties and any(x[tc.j] >= tc.ratio * x[tc.i] * (1 - 1e-9) for tc in ties):
+        return None  # the tie is (nearly) active too: the full search decides
+    n = h.size
+    t = _eye_np(n)[:, free]
+    return LinearSolution(x, float(yy - 2 * x @ h + x @ g @ x), tuple(int(k) for k in free), t,
+                          t.T @ g @ t)
 
 
 def _frozen_eye(n: int) -> FloatArray:
@@ -183,33 +122,69 @@ def _eye_np(n: int) -> FloatArray:
     return _EYES[n] if n < len(_EYES) else np.eye(n)
 
 
-def _eye(n: int) -> Matrix:
-    return [[1.0 if i == j else 0.0 for j in range(n)] for i in range(n)]
+@functools.lru_cache(maxsize=64)
+def _faces(n: int, lo_finite: tuple[bool, ...], hi_finite: tuple[bool, ...], tie_j: int | None
+           ) -> tuple[NDArray[np.int8], NDArray[np.bool_]]:
+    """Every face of the feasible set: per unknown free (0), at its lower (1) or upper (2) bound;
+    and whether the tie is active (only where its x[j] is free). Shapes (faces, n) and (faces,)."""
+    choices = [[0] + ([1] if lo_finite[k] else []) + ([2] if hi_finite[k] else []) for k in range(n)]
+    states: list[tuple[int, ...]] = []
+    tie_on: list[bool] = []
+    for st in itertools.product(*choices):
+        for on in (False, True) if tie_j is not None and st[tie_j] == 0 else (False,):
+            states.append(st)
+            tie_on.append(on)
+    return np.array(states, dtype=np.int8).reshape(len(states), n), np.array(tie_on, dtype=bool)
 
 
-def _result(x: list[float], chi2: float, free: tuple[int, ...], t: Matrix, a: Matrix
-            ) -> LinearSolution:
-    tt = np.array(t, dtype=np.float64).reshape(len(x), len(free))
-    aa = np.array(a, dtype=np.float64).reshape(len(free), len(free))
-    return LinearSolution(np.array(x), chi2, free, tt, aa)
-
-
-def _solve_face(g: Matrix, h: list[float], t: Matrix, x0: list[float]
-                ) -> tuple[list[float] | None, Matrix]:
-    """Minimiser over x = T phi + x0: (T^T G T) phi = T^T (h - G x0)."""
-    n = len(h)
-    m = len(t[0]) if t and t[0] else 0
-    if m == 0:
-        return x0[:], []
-    gx0 = [sum(g[i][j] * x0[j] for j in range(n)) for i in range(n)]
-    gt = [[sum(g[i][k] * t[k][c] for k in range(n)) for c in range(m)] for i in range(n)]
-    a = [[sum(t[k][r] * gt[k][c] for k in range(n)) for c in range(m)] for r in range(m)]
-    b = [sum(t[k][r] * (h[k] - gx0[k]) for k in range(n)) for r in range(m)]
-    phi = _gauss(a, b)
-    if phi is None:
-        return None, a
-    x = [x0[i] + sum(t[i][c] * phi[c] for c in range(m)) for i in range(n)]
-    return x, a
+def _best_face(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: FloatArray,
+               ties: tuple[Tie, ...]) -> LinearSolution:
+    """The exact constrained minimum: the minimiser of chi2 on every face at once (one stacked
+    solve), and of those that are feasible the lowest. For a convex problem that is the optimum:
+    it is the minimiser of its own face, and no feasible point lies below it."""
+    if len(ties) > 1:
+        raise ValueError(f"solve_bounded takes at most one tie, got {len(ties)}")
+    n = h.size
+    tie = ties[0] if ties else None
+    state, tie_on = _faces(n, tuple(np.isfinite(lo).tolist()), tuple(np.isfinite(hi).tolist()),
+                           None if tie is None else tie.j)  # fmt: skip
+    nf = state.shape[0]
+    fixed = state > 0
+    a = np.repeat(g[None], nf, axis=0)
+    b = np.repeat(h[None], nf, axis=0)
+    eye = _eye_np(n)
+    if tie is not None:
+        j, i, r = tie.j, tie.i, tie.ratio
+        # x[j] = r x[i]: x[i]'s equation becomes d chi2 / d x[i] along the tie
+        sub = tie_on & ~fixed[:, i]
+        a[sub, i, :] += r * a[sub, j, :]
+        b[sub, i] += r * b[sub, j]
+    a = np.where(fixed[:, :, None], eye[None], a)
+    b = np.where(fixed, np.where(state == 1, lo, hi), b)
+    if tie is not None:
+        a[tie_on, j, :] = eye[j] - r * eye[i]
+        b[tie_on, j] = 0.0
+    try:
+        x = np.linalg.solve(a, b[..., None])[..., 0]
+    except np.linalg.LinAlgError:  # a degenerate face: its least-squares point is still a point
+        x = (np.linalg.pinv(a) @ b[..., None])[..., 0]
+    ok = ((x >= lo - 1e-9 * (1 + np.abs(lo))) & (x <= hi + 1e-9 * (1 + np.abs(hi)))).all(axis=1)
+    if tie is not None:
+        ok &= x[:, tie.j] <= tie.ratio * x[:, tie.i] * (1 + 1e-9) + 1e-12
+    chi2 = yy - 2.0 * (x @ h) + np.einsum("pi,ij,pj->p", x, g, x)
+    if not ok.any():  # numerically no feasible face: the box point nearest zero
+        xc = np.clip(np.zeros(n), lo, hi)
+        return LinearSolution(xc, float(yy - 2 * xc @ h + xc @ g @ xc), (), np.zeros((n, 0)),
+                              np.zeros((0, 0)))
+    best = int(np.argmin(np.where(ok, chi2, np.inf)))
+    active = [("lo" if state[best, k] == 1 else "hi", k) for k in range(n) if state[best, k]]
+    if tie_on[best]:
+        active.append(("tie", 0))
+    built = _affine(n, tuple(active), lo.tolist(), hi.tolist(), ties)
+    assert built is not None  # every face above is consistent by construction
+    t, _, free = built
+    tt = np.array(t, dtype=np.float64).reshape(n, len(free))
+    return LinearSolution(x[best].copy(), float(chi2[best]), free, tt, tt.T @ g @ tt)
 
 
 def _affine(n: int, active: tuple[tuple[str, int], ...], lo: list[float], hi: list[float],
