@@ -78,35 +78,49 @@ def solve_bounded(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: F
 
 def _violated_face(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: FloatArray,
                    ties: tuple[Tie, ...], xu: FloatArray) -> LinearSolution | None:
-    """The usual answer, checked: the unknowns the unconstrained minimiser ``xu`` puts out of their
-    box held at those bounds, the rest solved. It is the optimum if it is feasible and the gradient
-    pushes every held unknown outward (KKT); None otherwise, or if a tie is involved."""
-    below, above = xu < lo, xu > hi
-    held = below | above
-    if ties and any(xu[tc.j] > tc.ratio * xu[tc.i] for tc in ties):
-        return None
-    free = np.flatnonzero(~held)
-    x = np.where(below, lo, np.where(above, hi, 0.0))
-    if free.size:
-        gf = g[np.ix_(free, free)]
-        xf = solve_normal(gf, h[free] - g[free] @ x)
-        if xf is None:
-            return None
-        x[free] = xf
-    tol = 1e-9 * (1 + np.abs(x))
-    if not (bool((x >= lo - tol).all()) and bool((x <= hi + tol).all())
-            and all(x[tc.j] <= tc.ratio * x[tc.i] * (1 + 1e-9) + 1e-12 for tc in ties)):
-        return None
-    grad = g @ x - h  # half the gradient of chi2
-    scale = 1e-9 * (1.0 + float(np.max(np.abs(g @ np.abs(x)) + np.abs(h))))
-    if bool((grad[below] < -scale).any()) or bool((grad[above] > scale).any()):
-        return None
-    if ties and any(x[tc.j] >= tc.ratio * x[tc.i] * (1 - 1e-9) for tc in ties):
-        return None  # the tie is (nearly) active too: the full search decides
+    """The usual answer, checked: what the unconstrained minimiser ``xu`` violates (bounds, the
+    tie) made active, the rest solved. It is the optimum if it is feasible and satisfies the KKT
+    conditions (every active constraint pushed against, never pulled); None otherwise."""
     n = h.size
-    t = _eye_np(n)[:, free]
-    return LinearSolution(x, float(yy - 2 * x @ h + x @ g @ x), tuple(int(k) for k in free), t,
-                          t.T @ g @ t)
+    below, above = xu < lo, xu > hi
+    tie = ties[0] if len(ties) == 1 and xu[ties[0].j] > ties[0].ratio * xu[ties[0].i] else None
+    if len(ties) > 1 or (tie is not None and (below[tie.j] or above[tie.j])):
+        return None
+    active = [("lo", int(k)) for k in np.flatnonzero(below)] + [
+        ("hi", int(k)) for k in np.flatnonzero(above)] + ([("tie", 0)] if tie is not None else [])
+    built = _affine(n, tuple(active), lo.tolist(), hi.tolist(), ties)
+    if built is None:
+        return None
+    t_list, x0_list, free = built
+    t = np.array(t_list, dtype=np.float64).reshape(n, len(free))
+    x = np.array(x0_list, dtype=np.float64)
+    a = t.T @ g @ t
+    if free:
+        phi = solve_normal(a, t.T @ (h - g @ x))
+        if phi is None:
+            return None
+        x = x + t @ phi
+    tol = 1e-9 * (1 + np.abs(lo)), 1e-9 * (1 + np.abs(hi))
+    if not (bool((x >= lo - tol[0]).all()) and bool((x <= hi + tol[1]).all())):
+        return None
+    if any(x[tc.j] > tc.ratio * x[tc.i] * (1 + 1e-9) + 1e-12 for tc in ties):
+        return None
+    # KKT: grad + lam (e_j - r e_i) for the tie (lam = -grad_j >= 0); the held unknowns' gradient
+    # must point out of the box
+    eff = g @ x - h  # half the gradient of chi2
+    scale = 1e-9 * (1.0 + float(np.max(np.abs(g) @ np.abs(x) + np.abs(h))))
+    if tie is not None:
+        lam = -float(eff[tie.j])
+        if lam < -scale:
+            return None
+        eff = eff.copy()
+        eff[tie.j] += lam
+        eff[tie.i] -= tie.ratio * lam
+    if bool((eff[below] < -scale).any()) or bool((eff[above] > scale).any()):
+        return None
+    if tie is None and any(x[tc.j] >= tc.ratio * x[tc.i] * (1 - 1e-9) for tc in ties):
+        return None  # the tie came to rest on its limit: the full search decides
+    return LinearSolution(x, float(yy - 2 * x @ h + x @ g @ x), free, t, a)
 
 
 def _frozen_eye(n: int) -> FloatArray:
