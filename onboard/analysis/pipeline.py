@@ -111,7 +111,12 @@ def analyze_impact(impact: Impact, cfg: AnalysisConfig) -> ImpactAnalysis:
     if spikes.count >= MIN_SPIKES:
         # grains: fit the matrix on the samples between the contacts, both parameters free too
         data = prepare(kin, probe, soil_a, exclude=spikes.mask)
-        fits = {law: invert(data, probe, g, law, intervals=False) for law in StrengthLaw}
+        # the smooth fits' betas start these (taking the spikes out moves beta little)
+        starts = {law: f.beta for law, f in fits.items()}
+        starts[StrengthLaw.COHESIVE_FRICTIONAL] = smooth.beta
+        fits = {law: invert(data, probe, g, law, intervals=False,
+                            start_beta=starts[law] if math.isfinite(starts[law]) else None)
+                for law in StrengthLaw}  # fmt: skip
         both = fits[StrengthLaw.COHESIVE_FRICTIONAL]
         z_end = m.penetration_depth_m
         fric_end = probe.k0 * both.rho0_kgm3 * g * z_end * math.tan(math.radians(both.phi_deg)) \
