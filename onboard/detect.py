@@ -77,7 +77,7 @@ class ImpactDetector:
             return []
         # the usual block (finite, time increasing from the last one) is taken as it is
         if not (t[0] > self._last_t and math.isfinite(t[-1]) and np.isfinite(a).all()
-                and bool((np.diff(t) > 0).all())):
+                and bool((t[1:] > t[:-1]).all())):
             keep = np.isfinite(t) & np.isfinite(a)
             t, a = t[keep], a[keep]
             if t.size == 0:
@@ -113,7 +113,10 @@ class ImpactDetector:
                 self._level = float(np.median(a[start:start + n0]))
             above = np.flatnonzero(a[start:] > self._level + self._trigger_mps2())
             if above.size == 0:
-                self._append(t[start:], a[start:])
+                # only the tail can be history of a later trigger (pre_s) or of the level (20 ms)
+                keep_from = float(t[-1]) - max(cfg.pre_s, 0.025)
+                tail = max(start, int(np.searchsorted(t, keep_from)))
+                self._append(t[tail:], a[tail:])
                 self._update_level()
                 self._trim(float(t[-1]) - cfg.pre_s)
                 return t.size

@@ -76,7 +76,7 @@ def test_batch_round_trip_exact(codecs: tuple[MavCodec, MavCodec], n: int) -> No
     assert (back.recv_time_s, back.system_id) == (5.5, 1)
 
 
-@pytest.mark.parametrize("tail", [[0], [0, 0, 0], [256], [1, 0], [0] * 115])
+@pytest.mark.parametrize("tail", [[0], [0, 0, 0], [256], [1, 0], [7], [200], [-3], [0] * 115])
 def test_batch_samples_read_from_the_frame_with_the_cut_zeros_put_back(
     codecs: tuple[MavCodec, MavCodec], tail: list[int]
 ) -> None:

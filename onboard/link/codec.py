@@ -196,9 +196,14 @@ class MavCodec:
         byte-at-a-time stream parser is for serial links and costs a third more per frame.
         """
         self.stats["datagrams"] += 1
-        decode = self.mav.decode
+        end = len(data)
+        if end > 2 and data[0] == _V2 and not data[2] & ~_IFLAG_SIGNED and end == (
+                _V2_OVERHEAD + data[1] + (_SIG_LEN if data[2] & _IFLAG_SIGNED else 0)):
+            # the usual datagram: one whole MAVLink 2 frame
+            m = self._frame(bytearray(data))
+            return [] if m is None else [m]
         good: list[Any] = []
-        i, end = 0, len(data)
+        i = 0
         while i < end:
             magic = data[i]
             if magic == _V2:
@@ -228,19 +233,24 @@ class MavCodec:
             if iflags & ~_IFLAG_SIGNED:
                 self.stats["bad_flags"] += 1
                 continue
-            try:
-                m = decode(frame)
-            except dialect.MAVError as exc:
-                self._count_bad(str(exc.message), frame)
-                continue
-            msg_id = m.get_msgId()
-            if msg_id == dialect.MAVLINK_MSG_ID_UNKNOWN:
-                self.stats["unknown_id"] += 1
-                continue
-            self._count_seq(m)
-            good.append(m)
-        self.stats["frames_in"] += len(good)
+            m = self._frame(frame)
+            if m is not None:
+                good.append(m)
         return good
+
+    def _frame(self, frame: bytearray) -> Any | None:
+        """One whole frame through pymavlink's decode: the message, or None (counted)."""
+        try:
+            m = self.mav.decode(frame)
+        except dialect.MAVError as exc:
+            self._count_bad(str(exc.message), frame)
+            return None
+        if m.get_msgId() == dialect.MAVLINK_MSG_ID_UNKNOWN:
+            self.stats["unknown_id"] += 1
+            return None
+        self._count_seq(m)
+        self.stats["frames_in"] += 1
+        return m
 
     def _count_seq(self, m: Any) -> None:
         h = m._header

@@ -129,10 +129,18 @@ def _counts(msg: Any, n: int) -> NDArray[np.int16]:
     missing = _SAMPLES_OFFSET + 2 * n - buf[1]  # buf[1]: the payload length on the wire
     if missing <= 0:
         return np.frombuffer(buf, _INT16_LE, n, start)
-    present = max(0, 2 * n - missing)  # all zero: the cut reached into the fields before
-    padded = buf[start : start + present]
-    padded.extend(_ZEROS[: 2 * n - present])
-    return np.frombuffer(padded, _INT16_LE)
+    # Cut bytes: read on past the payload (into the CRC) or past the frame, then zero them.
+    size = 2 * n
+    chunk = buf[start : start + size]
+    if missing <= 2 and len(chunk) == size:  # the usual cut: the last sample is small
+        chunk[-1] = 0
+        if missing == 2:
+            chunk[-2] = 0
+    else:
+        chunk.extend(_ZEROS[: size - len(chunk)])
+        cut = min(missing, size)
+        chunk[size - cut :] = _ZEROS[:cut]
+    return np.frombuffer(chunk, _INT16_LE)
 
 
 def msg_to_batch(msg: Any, recv_time_s: float, system_id: int) -> SampleBatch:

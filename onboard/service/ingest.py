@@ -11,6 +11,7 @@ reason. Every structure is bounded: the window, the set of recent seqs.
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass, field
 
 from onboard.errors import ConfigError
@@ -74,7 +75,7 @@ class Ingest:
         self._end_us: float | None = None  # sensor time just after the last released sample
         self._rate_hz = math.nan
         # seq -> when it was last seen (count of seqs seen): seen among the last _RECENT or not
-        self._seen_at = [-_RECENT] * SEQ_MOD
+        self._seen_at = array("q", [-_RECENT]) * SEQ_MOD  # flat: no int object per slot
         self._seen = 0
         self._checked: tuple[float, float] | None = None  # (rate, scale) of the last that passed
         self._late_run = 0  # consecutive batches too late to place (many: a restart)
@@ -179,6 +180,16 @@ class Ingest:
     def _release(self, b: SampleBatch, resync: bool) -> list[SampleBatch]:
         n = int(b.counts.size)
         end_us = b.t_first_us + n * 1e6 / b.rate_hz
+        if b.t_first_us == self._end_us and b.rate_hz == self._rate_hz and not resync:
+            # the usual batch: it starts where the last one ended, at its rate (nothing lost)
+            self._back_run = 0
+            self._seen += 1
+            self._seen_at[b.seq % SEQ_MOD] = self._seen
+            self._end_us = end_us
+            st = self.stats
+            st.batches += 1
+            st.samples += n
+            return [b]
         if self._end_us is not None and not resync:
             if math.isfinite(self._rate_hz) and abs(b.rate_hz - self._rate_hz) > 1e-6 * self._rate_hz:
                 self.stats.resyncs += 1  # a new rate: a new stream (times are still honest)

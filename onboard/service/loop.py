@@ -125,12 +125,13 @@ class ServiceLoop:
         self.stats.iterations += 1
 
     def _drain(self, transport: Any, probe: bool) -> int:
+        recv, dispatch = transport.recv, self._dispatch
         n = 0
         while n < _MAX_DRAIN:
-            item = transport.recv(0.0)
+            item = recv(0.0)
             if item is None:
                 break
-            self._dispatch(item[0], item[1], probe)
+            dispatch(item[0], item[1], probe)
             n += 1
         return n
 
@@ -162,7 +163,11 @@ class ServiceLoop:
                 now = self.clock()
                 shared = self.links.shared
                 for msg in msgs:
-                    if probe and (not shared or self._is_probe_msg(msg)):
+                    if probe and type(msg) is _BATCH_MSG:  # the hot path, see _on_probe
+                        self._last_probe_s = now
+                        self.links.board_addr = addr
+                        self.stream.on_batch(msg, now)
+                    elif probe and (not shared or self._is_probe_msg(msg)):
                         self._on_probe(msg, addr, now)
                     else:
                         self._on_gcs(msg, addr, now)
