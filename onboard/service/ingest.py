@@ -77,7 +77,7 @@ class Ingest:
         # seq -> when it was last seen (count of seqs seen): seen among the last _RECENT or not
         self._seen_at = array("q", [-_RECENT]) * SEQ_MOD  # flat: no int object per slot
         self._seen = 0
-        self._checked: tuple[float, float] | None = None  # (rate, scale) of the last that passed
+        self._ok_rate = self._ok_scale = math.nan  # of the last batch that passed the checks
         self._late_run = 0  # consecutive batches too late to place (many: a restart)
         self._back_run = 0  # consecutive batches going back in time (many: a clock step)
 
@@ -88,15 +88,29 @@ class Ingest:
 
     def push(self, batch: SampleBatch, resync: bool = False) -> list[SampleBatch]:
         """Take one batch (``resync``: the board set TIME_RESYNC); return the batches released."""
-        cfg = self.config
+        seq = batch.seq % SEQ_MOD
         rate, s = batch.rate_hz, batch.scale_mps2
-        if (rate, s) != self._checked:
+        if (seq == self._expected and batch.t_first_us == self._end_us and rate == self._rate_hz
+                and s == self._ok_scale and not resync and not self._pending):
+            # the usual batch: next in line, starting where the last one ended, at its rate and
+            # an accepted scale; what _release would do, without its checks
+            self._late_run = self._back_run = 0
+            self._expected = (seq + 1) % SEQ_MOD
+            self._seen += 1
+            self._seen_at[seq] = self._seen
+            n = batch.counts.size
+            self._end_us = batch.t_first_us + n * 1e6 / rate
+            st = self.stats
+            st.batches += 1
+            st.samples += n
+            return [batch]
+        cfg = self.config
+        if rate != self._ok_rate or s != self._ok_scale:
             if not (math.isfinite(rate) and cfg.min_rate_hz <= rate <= cfg.max_rate_hz):
                 return self._drop("bad_rate")
             if not (math.isfinite(s) and cfg.min_abs_scale_mps2 <= abs(s) <= cfg.max_abs_scale_mps2):
                 return self._drop("bad_scale")
-            self._checked = (rate, s)
-        seq = batch.seq % SEQ_MOD
+            self._ok_rate, self._ok_scale = rate, s
         if resync:
             out = self._release_all()
             self._restart(seq)
@@ -180,16 +194,6 @@ class Ingest:
     def _release(self, b: SampleBatch, resync: bool) -> list[SampleBatch]:
         n = int(b.counts.size)
         end_us = b.t_first_us + n * 1e6 / b.rate_hz
-        if b.t_first_us == self._end_us and b.rate_hz == self._rate_hz and not resync:
-            # the usual batch: it starts where the last one ended, at its rate (nothing lost)
-            self._back_run = 0
-            self._seen += 1
-            self._seen_at[b.seq % SEQ_MOD] = self._seen
-            self._end_us = end_us
-            st = self.stats
-            st.batches += 1
-            st.samples += n
-            return [b]
         if self._end_us is not None and not resync:
             if math.isfinite(self._rate_hz) and abs(b.rate_hz - self._rate_hz) > 1e-6 * self._rate_hz:
                 self.stats.resyncs += 1  # a new rate: a new stream (times are still honest)
