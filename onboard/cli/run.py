@@ -113,6 +113,9 @@ def run(args: argparse.Namespace) -> int:
         # What start-up made (modules, the dialect's thousand classes) lives for good: frozen, it
         # is no longer walked by every collection of what the loop makes (about 1 us a frame).
         gc.freeze()
+        # The analysis thread holds the GIL for whole milliseconds; the loop waiting for it (to
+        # take samples, to send a report) waits at most one switch interval: 1 ms, not 5.
+        sys.setswitchinterval(0.001)
         loop.run(stop=lambda: bool(stopping))
     finally:
         loop.shutdown()

@@ -34,6 +34,7 @@ from onboard.service.worker import Job, JobResult, Worker
 
 log = logging.getLogger(__name__)
 
+_BUSY_WAIT_S = 0.0005  # the idle wait while the worker has a job (its result is polled for)
 _MAX_DRAIN = 512  # datagrams read from one link per step before looking at the other
 _SEV = {"info": int(dialect.MAV_SEVERITY_INFO), "warning": int(dialect.MAV_SEVERITY_WARNING),
         "error": int(dialect.MAV_SEVERITY_ERROR)}  # fmt: skip
@@ -88,7 +89,8 @@ class ServiceLoop:
                 break
             if cfg.exit_after_impacts is not None and self.stats.reports_sent >= cfg.exit_after_impacts:
                 break
-            self.step(idle_wait_s)
+            # while an analysis runs its report is waited for: wake often enough to send it at once
+            self.step(min(idle_wait_s, _BUSY_WAIT_S) if self.worker.busy else idle_wait_s)
 
     def shutdown(self, timeout_s: float = 10.0) -> None:
         """Stop accepting, let the worker finish (at most ``timeout_s``), send what it finished
