@@ -50,6 +50,9 @@ _REASONS = (
 _V1, _V2 = dialect.PROTOCOL_MARKER_V1, dialect.PROTOCOL_MARKER_V2
 _IFLAG_SIGNED = dialect.MAVLINK_IFLAG_SIGNED
 _SIG_LEN = dialect.MAVLINK_SIGNATURE_BLOCK_LEN
+#: Signature bytes by incompat_flags (0 unsigned, 13 signed); any other flag gets an impossible
+#: length, which sends the datagram down the careful path (and counts it as bad_flags).
+_SIG_EXTRA: tuple[int, ...] = (0, _SIG_LEN) + (1 << 20,) * 254
 #: Frame bytes besides the payload: header and CRC.
 _V2_OVERHEAD = dialect.HEADER_LEN_V2 + 2
 _V1_OVERHEAD = dialect.HEADER_LEN_V1 + 2
@@ -197,8 +200,7 @@ class MavCodec:
         """
         self.stats["datagrams"] += 1
         end = len(data)
-        if end > 2 and data[0] == _V2 and not data[2] & ~_IFLAG_SIGNED and end == (
-                _V2_OVERHEAD + data[1] + (_SIG_LEN if data[2] & _IFLAG_SIGNED else 0)):
+        if end > 2 and data[0] == _V2 and end == _V2_OVERHEAD + data[1] + _SIG_EXTRA[data[2]]:
             # the usual datagram: one whole MAVLink 2 frame
             m = self._frame(bytearray(data))
             return [] if m is None else [m]

@@ -117,17 +117,18 @@ class UdpTransport:
 
     def recv(self, timeout_s: float) -> tuple[bytes, Addr] | None:
         """One datagram and its sender, or None after ``timeout_s`` (s) without one."""
-        if self._closed:
-            raise LinkError("recv on a closed UDP transport")
-        timeout_s = max(0.0, timeout_s)
+        if timeout_s != self._timeout_s:  # settimeout is a system call: only on a change
+            if self._closed:
+                raise LinkError("recv on a closed UDP transport")
+            self._sock.settimeout(max(0.0, timeout_s))
+            self._timeout_s = timeout_s
         try:
-            if timeout_s != self._timeout_s:  # settimeout is a system call: only on a change
-                self._sock.settimeout(timeout_s)
-                self._timeout_s = timeout_s
             data, raw_addr = self._sock.recvfrom(_MAX_DATAGRAM)
         except (TimeoutError, BlockingIOError):  # timeout_s == 0 makes the socket non-blocking
             return None
         except OSError as exc:  # e.g. ICMP port unreachable reported on Linux
+            if self._closed:
+                raise LinkError("recv on a closed UDP transport") from exc
             _log_error(self.stats, "recv_errors", "UDP receive", exc)
             return None
         self.stats["received"] += 1
