@@ -78,12 +78,24 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
                   in_spikes / energy if energy > 0 else 0.0, mask)
 
 
+_MEDIAN_ROWS = 1024
+
+
 def _running_median(x: FloatArray, win: int) -> FloatArray:
     """Median over a centred window of ``win`` (odd) samples, edges padded with the end values.
     (numpy only: the service avoids scipy.signal and scipy.ndimage, ~50 MB of imports.)"""
     h = win // 2
     padded = np.concatenate([np.full(h, x[0]), x, np.full(h, x[-1])])
-    out: FloatArray = np.median(sliding_window_view(padded, win), axis=1)
+    windows = sliding_window_view(padded, win)
+    if win % 2 == 0 or not bool(np.isfinite(x).all()):
+        out: FloatArray = np.median(windows, axis=1)
+        return out
+    # The middle order statistic of each window (what np.median returns for an odd window, at a
+    # fifth of its cost), in slices: the partition copies the windows it sorts, win times the
+    # trace at once otherwise (several MB for a long impact, the service's peak memory).
+    out = np.empty(x.size)
+    for i in range(0, x.size, _MEDIAN_ROWS):
+        out[i:i + _MEDIAN_ROWS] = np.partition(windows[i:i + _MEDIAN_ROWS], h, axis=1)[:, h]
     return out
 
 
