@@ -61,3 +61,21 @@ def test_inversion_layouts_against_a_general_solver() -> None:
         m = len(sol.free)
         assert sol.transform.shape == (n, m) and sol.reduced_hessian.shape == (m, m)
         assert np.allclose(sol.reduced_hessian, sol.transform.T @ g @ sol.transform)
+
+
+def test_a_hint_never_changes_the_answer() -> None:
+    """The face of a previous solution is tried first; right or wrong, the optimum is the same."""
+    rng = np.random.default_rng(12)
+    lo = np.array([0.5, 0.0, 0.0, -0.2])
+    hi = np.array([1.9, 5.0, np.inf, 0.2])
+    ties = (Tie(j=2, i=0, ratio=1.19),)
+    faces = [((1, 0, 0, 0), False), ((2, 1, 0, 2), False), ((0, 0, 0, 0), True), ((0, 2, 1, 0), False)]
+    for _ in range(60):
+        b = rng.normal(size=(60, 4)) * np.array([1.0, 0.5, 2.0, 3.0])
+        y = b @ (np.array([1.2, -0.3, 1.5, 0.4]) + rng.normal(scale=0.6, size=4)) + rng.normal(size=60)
+        g, h, yy = b.T @ b, b.T @ y, float(y @ y)
+        ref = solve_bounded(g, h, yy, lo, hi, ties)
+        for hint in ([ref.face] if ref.face is not None else []) + faces:
+            got = solve_bounded(g, h, yy, lo, hi, ties, hint=hint)
+            assert got.chi2 <= ref.chi2 + 1e-9 * (1 + abs(ref.chi2))
+            np.testing.assert_allclose(got.x, ref.x, rtol=1e-7, atol=1e-9)

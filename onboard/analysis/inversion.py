@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize_scalar
 
 from onboard.analysis.fitdata import FitData
-from onboard.analysis.linsolve import LinearSolution, Tie, solve_bounded, solve_normal
+from onboard.analysis.linsolve import Face, LinearSolution, Tie, solve_bounded, solve_normal
 from onboard.analysis.normal import NormalSums
 from onboard.physics.force import force_basis
 from onboard.physics.geometry import Constants, geometry_sorted
@@ -127,6 +127,7 @@ class _Problem:
         self._sums: NormalSums | None = None  # for the current data and a_tilde
         self.n_evals = 0
         self._layouts: dict[tuple[StrengthLaw, bool], tuple[list[int], FloatArray, FloatArray]] = {}
+        self._faces: dict[tuple[StrengthLaw, bool], Face] = {}  # last constrained optimum, by layout
 
     def basis(self, beta: float) -> FloatArray:
         """B at beta, explicitly (n x 3, per unit probe mass): for the model, not the search."""
@@ -220,7 +221,11 @@ class _Problem:
             yy = self.yy - 2 * rho_f * h_full[0] + rho_f * rho_f * g_full[0, 0]
             ties = ()
             x[0] = rho_f
-        sol = solve_bounded(g, h, yy, lo, hi, ties, exact)
+        key = (law, first is not None)
+        # the face the last solve of this layout ended on is the likeliest at a nearby beta
+        sol = solve_bounded(g, h, yy, lo, hi, ties, exact, self._faces.get(key))
+        if sol.face is not None:
+            self._faces[key] = sol.face
         x[idx] = sol.x
         cov = _cov_full(sol, idx)[:3, :3].copy() if with_cov else _NO_COV
         return BetaFit(beta, max(sol.chi2, 0.0), x[:3].copy(), cov, float(x[3]))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +19,7 @@ from scipy.linalg.lapack import dposv as _dposv
 
 FloatArray = NDArray[np.float64]
 Matrix = list[list[float]]
+Face = tuple[tuple[int, ...], bool]
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,6 +38,9 @@ class LinearSolution:
     free: tuple[int, ...]  # unknowns not held at a bound
     transform: FloatArray  # x = T phi + x0 over the free parameters phi
     reduced_hessian: FloatArray  # T^T G T (its inverse times sigma^2 is the covariance of phi)
+    #: the face it lies on: per unknown free (0), at its lower (1) or upper (2) bound, and whether
+    #: the tie is active; a hint for the next, similar problem (None: unconstrained or projected)
+    face: Face | None = None
 
 
 def solve_normal(g: FloatArray, h: FloatArray) -> FloatArray | None:
@@ -51,11 +56,13 @@ def solve_normal(g: FloatArray, h: FloatArray) -> FloatArray | None:
 
 
 def solve_bounded(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: FloatArray,
-                  ties: tuple[Tie, ...] = (), exact: bool = True) -> LinearSolution:
+                  ties: tuple[Tie, ...] = (), exact: bool = True,
+                  hint: Face | None = None) -> LinearSolution:
     """Minimise yy - 2 x.h + x.G.x subject to lo <= x <= hi and the ties.
 
     ``exact=False`` returns the unconstrained minimiser projected onto the box when it is infeasible:
-    a feasible point whose chi2 is an upper bound, enough for bracketing a search.
+    a feasible point whose chi2 is an upper bound, enough for bracketing a search. ``hint`` (the
+    ``face`` of a solution of a similar problem, e.g. at the previous trial beta) is tried first.
     """
     n = h.size
     xu = solve_normal(g, h)
@@ -69,58 +76,100 @@ def solve_bounded(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: F
             xc[tc.j] = min(xc[tc.j], tc.ratio * xc[tc.i])
         return LinearSolution(xc, float(yy - 2 * xc @ h + xc @ g @ xc), (), np.zeros((n, 0)),
                               np.zeros((0, 0)))
-    if xu is not None:
-        sol = _violated_face(g, h, yy, lo, hi, ties, xu)
+    if len(ties) > 1:
+        raise ValueError(f"solve_bounded takes at most one tie, got {len(ties)}")
+    guesses = [hint] if hint is not None else []
+    if xu is not None:  # what the unconstrained minimiser violates, made active
+        violated = tuple(1 if xu[k] < lo[k] else 2 if xu[k] > hi[k] else 0 for k in range(n))
+        tie_out = bool(ties) and xu[ties[0].j] > ties[0].ratio * xu[ties[0].i]
+        guesses.append((violated, tie_out))
+    for face in guesses:
+        sol = _on_face(g, h, yy, lo, hi, ties, face)
         if sol is not None:
             return sol
     return _best_face(g, h, yy, lo, hi, ties)
 
 
-def _violated_face(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: FloatArray,
-                   ties: tuple[Tie, ...], xu: FloatArray) -> LinearSolution | None:
-    """The usual answer, checked: what the unconstrained minimiser ``xu`` violates (bounds, the
-    tie) made active, the rest solved. It is the optimum if it is feasible and satisfies the KKT
-    conditions (every active constraint pushed against, never pulled); None otherwise."""
-    n = h.size
-    below, above = xu < lo, xu > hi
-    tie = ties[0] if len(ties) == 1 and xu[ties[0].j] > ties[0].ratio * xu[ties[0].i] else None
-    if len(ties) > 1 or (tie is not None and (below[tie.j] or above[tie.j])):
+def _on_face(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: FloatArray,
+             ties: tuple[Tie, ...], face: Face) -> LinearSolution | None:
+    """The minimiser on ``face`` if it is the optimum: feasible, and the KKT conditions hold (every
+    active bound and the tie pushed against, never pulled); None otherwise. Plain Python on lists:
+    at 2-4 unknowns numpy's per-call overhead would be most of the cost."""
+    state, tie_on = face
+    n = len(state)
+    gl: Matrix = g.tolist()
+    hl: list[float] = h.tolist()
+    lol: list[float] = lo.tolist()
+    hil: list[float] = hi.tolist()
+    tie = ties[0] if ties and tie_on else None
+    if tie is not None and state[tie.j]:
         return None
-    active = [("lo", int(k)) for k in np.flatnonzero(below)] + [
-        ("hi", int(k)) for k in np.flatnonzero(above)] + ([("tie", 0)] if tie is not None else [])
-    built = _affine(n, tuple(active), lo.tolist(), hi.tolist(), ties)
-    if built is None:
-        return None
-    t_list, x0_list, free = built
-    t = np.array(t_list, dtype=np.float64).reshape(n, len(free))
-    x = np.array(x0_list, dtype=np.float64)
-    a = t.T @ g @ t
-    if free:
-        phi = solve_normal(a, t.T @ (h - g @ x))
-        if phi is None:
-            return None
-        x = x + t @ phi
-    tol = 1e-9 * (1 + np.abs(lo)), 1e-9 * (1 + np.abs(hi))
-    if not (bool((x >= lo - tol[0]).all()) and bool((x <= hi + tol[1]).all())):
-        return None
-    if any(x[tc.j] > tc.ratio * x[tc.i] * (1 + 1e-9) + 1e-12 for tc in ties):
-        return None
-    # KKT: grad + lam (e_j - r e_i) for the tie (lam = -grad_j >= 0); the held unknowns' gradient
-    # must point out of the box
-    eff = g @ x - h  # half the gradient of chi2
-    scale = 1e-9 * (1.0 + float(np.max(np.abs(g) @ np.abs(x) + np.abs(h))))
+    bound = [lol[k] if state[k] == 1 else hil[k] if state[k] == 2 else 0.0 for k in range(n)]
+    if not all(math.isfinite(bound[k]) for k in range(n) if state[k]):
+        return None  # a hint from another layout
+    # the face's stationarity conditions, one row per unknown (as in _best_face)
+    a = [row[:] for row in gl]
+    b = hl[:]
+    if tie is not None and not state[tie.i]:
+        a[tie.i] = [u + tie.ratio * v for u, v in zip(a[tie.i], a[tie.j], strict=True)]
+        b[tie.i] += tie.ratio * b[tie.j]
+    for k in range(n):
+        if state[k]:
+            a[k] = [1.0 if c == k else 0.0 for c in range(n)]
+            b[k] = bound[k]
     if tie is not None:
-        lam = -float(eff[tie.j])
+        a[tie.j] = [0.0] * n
+        a[tie.j][tie.j], a[tie.j][tie.i], b[tie.j] = 1.0, -tie.ratio, 0.0
+    x = _gauss(a, b)
+    if x is None:
+        return None
+    for k in range(n):
+        if x[k] < lol[k] - 1e-9 * (1 + abs(lol[k])) or x[k] > hil[k] + 1e-9 * (1 + abs(hil[k])):
+            return None
+    if ties and x[ties[0].j] > ties[0].ratio * x[ties[0].i] * (1 + 1e-9) + 1e-12:
+        return None
+    # KKT: grad + lam (e_j - r e_i) + the held bounds' multipliers = 0, every multiplier >= 0
+    gx = [sum(gl[r][c] * x[c] for c in range(n)) for r in range(n)]
+    eff = [gx[r] - hl[r] for r in range(n)]  # half the gradient of chi2
+    scale = 1e-9 * (1.0 + max(sum(abs(gl[r][c] * x[c]) for c in range(n)) + abs(hl[r])
+                              for r in range(n)))
+    if tie is not None:
+        lam = -eff[tie.j]
         if lam < -scale:
             return None
-        eff = eff.copy()
-        eff[tie.j] += lam
+        eff[tie.j] = 0.0
         eff[tie.i] -= tie.ratio * lam
-    if bool((eff[below] < -scale).any()) or bool((eff[above] > scale).any()):
-        return None
-    if tie is None and any(x[tc.j] >= tc.ratio * x[tc.i] * (1 - 1e-9) for tc in ties):
-        return None  # the tie came to rest on its limit: the full search decides
-    return LinearSolution(x, float(yy - 2 * x @ h + x @ g @ x), free, t, a)
+    for k in range(n):
+        if (state[k] == 1 and eff[k] < -scale) or (state[k] == 2 and eff[k] > scale):
+            return None
+    free = [k for k in range(n) if not state[k] and not (tie is not None and k == tie.j)]
+    t = _eye_np(n)[:, free].copy()
+    if tie is not None and tie.i in free:
+        t[tie.j, free.index(tie.i)] = tie.ratio
+    chi2 = yy - 2.0 * sum(x[k] * hl[k] for k in range(n)) + sum(x[k] * gx[k] for k in range(n))
+    return LinearSolution(np.array(x), chi2, tuple(free), t, t.T @ g @ t, (tuple(state), tie is not None))
+
+
+def _gauss(a: Matrix, b: list[float]) -> list[float] | None:
+    """Solve a x = b by Gaussian elimination with partial pivoting; None if singular."""
+    n = len(b)
+    m = [row[:] + [b[i]] for i, row in enumerate(a)]
+    for c in range(n):
+        p = max(range(c, n), key=lambda r: abs(m[r][c]))
+        if abs(m[p][c]) < 1e-300:
+            return None
+        m[c], m[p] = m[p], m[c]
+        piv = m[c][c]
+        for r in range(c + 1, n):
+            f = m[r][c] / piv
+            if f:
+                row_r, row_c = m[r], m[c]
+                for k in range(c, n + 1):
+                    row_r[k] -= f * row_c[k]
+    x = [0.0] * n
+    for r in range(n - 1, -1, -1):
+        x[r] = (m[r][n] - sum(m[r][k] * x[k] for k in range(r + 1, n))) / m[r][r]
+    return x
 
 
 def _frozen_eye(n: int) -> FloatArray:
@@ -198,7 +247,8 @@ def _best_face(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: Floa
     assert built is not None  # every face above is consistent by construction
     t, _, free = built
     tt = np.array(t, dtype=np.float64).reshape(n, len(free))
-    return LinearSolution(x[best].copy(), float(chi2[best]), free, tt, tt.T @ g @ tt)
+    return LinearSolution(x[best].copy(), float(chi2[best]), free, tt, tt.T @ g @ tt,
+                          (tuple(int(v) for v in state[best]), bool(tie_on[best])))
 
 
 def _affine(n: int, active: tuple[tuple[str, int], ...], lo: list[float], hi: list[float],
