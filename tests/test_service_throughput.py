@@ -3,8 +3,12 @@
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
+from collections.abc import Iterator
+
+import pytest
 
 from onboard.detect import DetectorConfig
 from onboard.link.codec import MavCodec
@@ -15,7 +19,7 @@ from onboard.link.transport import MemoryBus, Transport, UdpTransport
 from onboard.physics import Probe
 from onboard.service.config import ServiceConfig
 from onboard.service.links import Links, make_codecs
-from onboard.service.loop import ServiceLoop
+from onboard.service.loop import GIL_SWITCH_INTERVAL_S, ServiceLoop
 from onboard.service.params import Settings
 from sim_sitl.board import Batcher, Board
 
@@ -48,7 +52,16 @@ def stream(seconds: float, drops: tuple[tuple[str, float], ...]) -> list[tuple[f
     return out
 
 
-def test_no_sample_lost_while_analysis_runs() -> None:
+@pytest.fixture
+def service_switch_interval() -> Iterator[None]:
+    """The GIL switch interval ``onboard run`` sets, for a loop driven in this process."""
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
+    yield
+    sys.setswitchinterval(old)
+
+
+def test_no_sample_lost_while_analysis_runs(service_switch_interval: None) -> None:
     data = stream(10.0, (("cohesive", 1.0), ("frictional", 5.0)))
     total = sum(1 for _ in data) * 115
     bus, gbus = MemoryBus(queue_len=64), MemoryBus()  # 64 datagrams: ~0.37 s of samples at most

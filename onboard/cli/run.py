@@ -22,7 +22,7 @@ from onboard.recorder import Recorder
 from onboard.service.config import ServiceConfig, load_config, parse_addr
 from onboard.service.links import Links, make_codecs
 from onboard.service.logcapture import LogCapture
-from onboard.service.loop import ServiceLoop
+from onboard.service.loop import GIL_SWITCH_INTERVAL_S, ServiceLoop
 
 log = logging.getLogger("onboard.service")
 
@@ -113,9 +113,7 @@ def run(args: argparse.Namespace) -> int:
         # What start-up made (modules, the dialect's thousand classes) lives for good: frozen, it
         # is no longer walked by every collection of what the loop makes (about 1 us a frame).
         gc.freeze()
-        # The analysis thread holds the GIL for whole milliseconds; the loop waiting for it (to
-        # take samples, to send a report) waits at most one switch interval: 1 ms, not 5.
-        sys.setswitchinterval(0.001)
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)  # 1 ms, not 5: see its comment
         loop.run(stop=lambda: bool(stopping))
     finally:
         loop.shutdown()

@@ -34,6 +34,10 @@ from onboard.service.worker import Job, JobResult, Worker
 
 log = logging.getLogger(__name__)
 
+#: The interpreter's GIL switch interval the service runs with (``onboard run`` sets it): the
+#: analysis thread computes for whole milliseconds, and the loop waiting for the GIL (to take
+#: samples, to send a report) waits at most one interval.
+GIL_SWITCH_INTERVAL_S = 0.001
 _BUSY_WAIT_S = 0.0005  # the idle wait while the worker has a job (its result is polled for)
 _MAX_DRAIN = 512  # datagrams read from one link per step before looking at the other
 _SEV = {"info": int(dialect.MAV_SEVERITY_INFO), "warning": int(dialect.MAV_SEVERITY_WARNING),
