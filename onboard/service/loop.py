@@ -131,6 +131,8 @@ class ServiceLoop:
         self.stats.iterations += 1
 
     def _drain(self, transport: Any, probe: bool) -> int:
+        if probe and not self.links.shared:
+            return self._drain_probe(transport)
         recv, dispatch = transport.recv, self._dispatch
         n = 0
         while n < _MAX_DRAIN:
@@ -139,6 +141,35 @@ class ServiceLoop:
                 break
             dispatch(item[0], item[1], probe)
             n += 1
+        return n
+
+    def _drain_probe(self, transport: Any) -> int:
+        """_dispatch for a probe link of its own, with what it looks up hoisted out of the loop:
+        tens of thousands of sample batches a second come this way. One receive time (service
+        clock) stands for the whole drain."""
+        recv, decode, on_batch = transport.recv, self.links.probe_codec.decode, self.stream.on_batch
+        now = self.clock()
+        n = 0
+        board: Addr | None = None
+        while n < _MAX_DRAIN:
+            item = recv(0.0)
+            if item is None:
+                break
+            n += 1
+            data, addr = item
+            try:
+                for msg in decode(data):
+                    self._last_probe_s = now
+                    if type(msg) is _BATCH_MSG:
+                        board = addr
+                        on_batch(msg, now)
+                    else:
+                        self._on_probe(msg, addr, now)
+            except Exception as exc:  # logged and counted in _failed, as in _dispatch
+                self._failed(f"datagram from {addr[0]}:{addr[1]}", exc)
+        self.stats.datagrams_probe += n
+        if board is not None:
+            self.links.board_addr = board
         return n
 
     def _guarded(self, what: str, fn: Callable[[], None]) -> None:
