@@ -29,7 +29,7 @@ from onboard.analysis.fitdata import FitData
 from onboard.analysis.linsolve import Face, LinearSolution, Tie, solve_bounded, solve_normal
 from onboard.analysis.normal import NormalSums
 from onboard.physics.force import force_basis
-from onboard.physics.geometry import Constants, geometry_sorted
+from onboard.physics.geometry import Constants
 from onboard.physics.params import Probe
 from onboard.units import RHO_SOLID_KGM3
 
@@ -132,11 +132,9 @@ class _Problem:
     def basis(self, beta: float) -> FloatArray:
         """B at beta, explicitly (n x 3, per unit probe mass): for the model, not the search."""
         d = self.data
-        k = Constants.of(self.probe, beta)
-        geom, _ = geometry_sorted(d.depth_m, k)
         self.n_evals += 1
-        return force_basis(d.depth_m, d.v_mps, self.g - self._a_tilde, self.probe, beta, self.g,
-                           geom) / self.probe.mass_kg  # fmt: skip
+        return force_basis(d.depth_m, d.v_mps, self.g - self._a_tilde, self.probe, beta,
+                           self.g) / self.probe.mass_kg  # fmt: skip
 
     @property
     def a_tilde(self) -> FloatArray:

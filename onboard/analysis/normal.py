@@ -53,7 +53,6 @@ class NormalSums:
         self._kg = probe.k0 * gravity_mps2
         z23 = lc / math.cos(th) ** 2
         i1, i2, i3 = (int(i) for i in np.searchsorted(z_m, (0.0, lc, z23), side="right"))
-        self._i2, self._i3 = i2, i3
         z, v2, a = z_m, v_mps * v_mps, dvdt_mps2
         n = z.size
         psi = np.zeros((n, _M_ROWS))

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from onboard.physics.geometry import Geometry, GeometrySlope, geometry
+from onboard.physics.geometry import Geometry, geometry
 from onboard.physics.params import Probe, Soil
 
 FloatArray = NDArray[np.float64]
@@ -52,21 +52,6 @@ def force_basis(
     out[:, 0] = kk * s * (g.flux_m2 * v * v + g.volume_m3 * a)
     out[:, 1] = kk * g.strength_area_m2 + probe.friction_coefficient * g.aft_area_m2
     out[:, 2] = out[:, 1] * (probe.k0 * gravity_mps2 * z)
-    return out
-
-
-def force_basis_slope(z_m: FloatArray, v_mps: FloatArray, dvdt_mps2: FloatArray, probe: Probe,
-                      gravity_mps2: float, geom: Geometry, slope: GeometrySlope) -> FloatArray:
-    """d/dz of :func:`force_basis` at fixed v and dv/dt (shape (n, 3)): how the model moves when
-    the contact (the depth origin) moves."""
-    kk = axial_factor(probe)
-    s = math.sin(probe.theta_rad)
-    mu = probe.friction_coefficient
-    out = np.empty((z_m.shape[0], 3))
-    out[:, 0] = kk * s * (slope.flux_m * v_mps * v_mps + slope.volume_m2 * dvdt_mps2)
-    out[:, 1] = kk * slope.strength_area_m + mu * slope.aft_area_m
-    surf = kk * geom.strength_area_m2 + mu * geom.aft_area_m2
-    out[:, 2] = probe.k0 * gravity_mps2 * (out[:, 1] * z_m + surf)
     return out
 
 

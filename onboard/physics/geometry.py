@@ -238,55 +238,6 @@ def geometry(z_m: ArrayLike, probe: Probe, beta: float, k: Constants | None = No
     return Geometry(stage, vol, flux, area, aft)
 
 
-@dataclass(frozen=True, slots=True)
-class GeometrySlope:
-    """d/dZ of the geometry arrays (m^2, m, m, m)."""
-
-    volume_m2: FloatArray
-    flux_m: FloatArray
-    strength_area_m: FloatArray
-    aft_area_m: FloatArray
-
-
-def geometry_sorted(z: FloatArray, k: Constants, with_slope: bool = False
-                    ) -> tuple[Geometry, GeometrySlope | None]:
-    """:func:`geometry` for depths in increasing order (the inversion's data), by stage slices
-    instead of masks; optionally with the depth derivatives (for the contact-shift term)."""
-    i1, i2, i3 = (int(i) for i in np.searchsorted(z, (0.0, k.z12, k.z23), side="right"))
-    n = z.size
-    vol, flux, area = np.zeros(n), np.zeros(n), np.zeros(n)
-    z1 = z[i1:i2]
-    zz1 = z1 * z1
-    vol[i1:i2] = k.b1 * zz1 * z1
-    flux[i1:i2] = 3.0 * k.b1 * zz1
-    area[i1:i2] = k.a1c * zz1
-    u2 = z[i2:i3] - k.lc
-    c3, c2, c1, c0 = k.v2c
-    f2, f1, f0 = k.f2c
-    vol[i2:i3] = ((c3 * u2 + c2) * u2 + c1) * u2 + c0
-    flux[i2:i3] = (f2 * u2 + f1) * u2 + f0
-    area[i2:i3] = a4_strength_area(z[i2:i3], k)
-    vol[i3:], flux[i3:], area[i3:] = k.v3, k.f3, k.a3
-    u = z - k.lc
-    aft = (2.0 * math.pi * k.rp) * np.clip(u, 0.0, k.lp)
-    stage = np.zeros(n, dtype=np.int8)
-    stage[i1:i2], stage[i2:i3] = 1, 2
-    stage[i3:] = np.where(u[i3:] <= k.lp, 3, 4)
-    geom = Geometry(stage, vol, flux, area, aft)
-    if not with_slope:
-        return geom, None
-    dv, df, da = np.zeros(n), np.zeros(n), np.zeros(n)
-    dv[i1:i2] = 3.0 * k.b1 * zz1
-    df[i1:i2] = 6.0 * k.b1 * z1
-    da[i1:i2] = 2.0 * k.a1c * z1
-    dv[i2:i3] = (3.0 * c3 * u2 + 2.0 * c2) * u2 + c1
-    df[i2:i3] = 2.0 * f2 * u2 + f1
-    h = 1e-7  # A4 is not a polynomial: a central difference on the stage-2 slice only
-    da[i2:i3] = (a4_strength_area(z[i2:i3] + h, k) - a4_strength_area(z[i2:i3] - h, k)) / (2 * h)
-    daft = np.where((u > 0.0) & (u < k.lp), 2.0 * math.pi * k.rp, 0.0)
-    return geom, GeometrySlope(dv, df, da, daft)
-
-
 def geometry_at(z: float, k: Constants) -> tuple[float, float, float, float]:
     """Scalar (V, F, A, A_aft) at one depth, for the ODE right-hand side (no array overhead)."""
     if z <= 0.0:
