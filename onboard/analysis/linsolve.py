@@ -106,7 +106,7 @@ def _on_face(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: FloatA
         return None
     bound = [lol[k] if state[k] == 1 else hil[k] if state[k] == 2 else 0.0 for k in range(n)]
     if not all(math.isfinite(bound[k]) for k in range(n) if state[k]):
-        return None  # a hint from another layout
+        return None  # a face this box does not have (a hint from another problem)
     # the face's stationarity conditions, one row per unknown (as in _best_face)
     a = [row[:] for row in gl]
     b = hl[:]
@@ -142,12 +142,20 @@ def _on_face(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: FloatA
     for k in range(n):
         if (state[k] == 1 and eff[k] < -scale) or (state[k] == 2 and eff[k] > scale):
             return None
+    chi2 = yy - 2.0 * sum(x[k] * hl[k] for k in range(n)) + sum(x[k] * gx[k] for k in range(n))
+    return _solution(np.array(x), chi2, g, tuple(state), tie)
+
+
+def _solution(x: FloatArray, chi2: float, g: FloatArray, state: tuple[int, ...], tie: Tie | None
+              ) -> LinearSolution:
+    """The solution ``x`` on the face ``state`` (with ``tie`` active, or None): its free unknowns,
+    x = T phi + x0 over them, and T^T G T."""
+    n = len(state)
     free = [k for k in range(n) if not state[k] and not (tie is not None and k == tie.j)]
     t = _eye_np(n)[:, free].copy()
     if tie is not None and tie.i in free:
         t[tie.j, free.index(tie.i)] = tie.ratio
-    chi2 = yy - 2.0 * sum(x[k] * hl[k] for k in range(n)) + sum(x[k] * gx[k] for k in range(n))
-    return LinearSolution(np.array(x), chi2, tuple(free), t, t.T @ g @ t, (tuple(state), tie is not None))
+    return LinearSolution(x, chi2, tuple(free), t, t.T @ g @ t, (state, tie is not None))
 
 
 def _gauss(a: Matrix, b: list[float]) -> list[float] | None:
@@ -205,8 +213,6 @@ def _best_face(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: Floa
     """The exact constrained minimum: the minimiser of chi2 on every face at once (one stacked
     solve), and of those that are feasible the lowest. For a convex problem that is the optimum:
     it is the minimiser of its own face, and no feasible point lies below it."""
-    if len(ties) > 1:
-        raise ValueError(f"solve_bounded takes at most one tie, got {len(ties)}")
     n = h.size
     tie = ties[0] if ties else None
     state, tie_on = _faces(n, tuple(np.isfinite(lo).tolist()), tuple(np.isfinite(hi).tolist()),
@@ -240,43 +246,5 @@ def _best_face(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: Floa
         return LinearSolution(xc, float(yy - 2 * xc @ h + xc @ g @ xc), (), np.zeros((n, 0)),
                               np.zeros((0, 0)))
     best = int(np.argmin(np.where(ok, chi2, np.inf)))
-    active = [("lo" if state[best, k] == 1 else "hi", k) for k in range(n) if state[best, k]]
-    if tie_on[best]:
-        active.append(("tie", 0))
-    built = _affine(n, tuple(active), lo.tolist(), hi.tolist(), ties)
-    assert built is not None  # every face above is consistent by construction
-    t, _, free = built
-    tt = np.array(t, dtype=np.float64).reshape(n, len(free))
-    return LinearSolution(x[best].copy(), float(chi2[best]), free, tt, tt.T @ g @ tt,
-                          (tuple(int(v) for v in state[best]), bool(tie_on[best])))
-
-
-def _affine(n: int, active: tuple[tuple[str, int], ...], lo: list[float], hi: list[float],
-            ties: tuple[Tie, ...]) -> tuple[Matrix, list[float], tuple[int, ...]] | None:
-    """x = T phi + x0 for an active set, or None if the set is contradictory."""
-    fixed: dict[int, float] = {}
-    tied: dict[int, tuple[int, float]] = {}
-    for kind, k in active:
-        if kind == "lo" or kind == "hi":
-            if k in fixed or k in tied:
-                return None
-            fixed[k] = lo[k] if kind == "lo" else hi[k]
-        else:
-            tc = ties[k]
-            if tc.j in fixed or tc.j in tied or tc.i in tied:
-                return None
-            tied[tc.j] = (tc.i, tc.ratio)
-    free = tuple(k for k in range(n) if k not in fixed and k not in tied)
-    col = {k: c for c, k in enumerate(free)}
-    t = [[0.0] * len(free) for _ in range(n)]
-    x0 = [0.0] * n
-    for k in free:
-        t[k][col[k]] = 1.0
-    for k, val in fixed.items():
-        x0[k] = val
-    for j, (i, ratio) in tied.items():
-        if i in fixed:
-            x0[j] = ratio * fixed[i]
-        else:
-            t[j][col[i]] = ratio
-    return t, x0, free
+    return _solution(x[best].copy(), float(chi2[best]), g, tuple(int(v) for v in state[best]),
+                     tie if tie_on[best] else None)
