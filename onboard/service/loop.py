@@ -187,7 +187,7 @@ class ServiceLoop:
             log.error("%s failed", what, exc_info=exc)
 
     def _dispatch(self, data: bytes, addr: Addr, probe: bool) -> None:
-        # Inline rather than through _guarded: this runs once per datagram, tens of thousands a second.
+        # Inline rather than through _guarded: this runs once per datagram.
         try:
             if probe:
                 self.stats.datagrams_probe += 1
@@ -200,11 +200,7 @@ class ServiceLoop:
                 now = self.clock()
                 shared = self.links.shared
                 for msg in msgs:
-                    if probe and type(msg) is _BATCH_MSG:  # the hot path, see _on_probe
-                        self._last_probe_s = now
-                        self.links.board_addr = addr
-                        self.stream.on_batch(msg, now)
-                    elif probe and (not shared or self._is_probe_msg(msg)):
+                    if probe and (not shared or self._is_probe_msg(msg)):
                         self._on_probe(msg, addr, now)
                     else:
                         self._on_gcs(msg, addr, now)
