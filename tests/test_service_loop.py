@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +67,19 @@ class Rig:
 
     def from_board(self, msg: Any) -> None:
         self.board.send(self.board_codec.encode(msg), self.svc_probe.addr)
+
+    def drop(self, preset: str, seconds: float = 2.0, at_s: float = 0.6) -> None:
+        """``seconds`` of board stream with a drop into ``preset`` at ``at_s``, stepped as it comes."""
+        for d in board_datagrams(self.board_codec, seconds, ((preset, at_s),)):
+            self.board.send(d, self.svc_probe.addr)
+            self.step(0.0005)
+
+    def step_until(self, done: Callable[[], bool], deadline: float) -> None:
+        """Step (the worker runs on its own thread, in real time) until ``done()`` or the
+        ``deadline`` (time.monotonic) passes."""
+        while not done() and time.monotonic() < deadline:
+            self.step(0.01)
+            time.sleep(0.005)
 
     @staticmethod
     def received(ep: MemoryTransport, codec: MavCodec) -> list[Any]:
@@ -222,13 +236,9 @@ def test_impact_report_recording_and_request_message(tmp_path: Path) -> None:
     logger.setLevel(logging.INFO)
     rig.loop.capture.attach()
     try:
-        for d in board_datagrams(rig.board_codec, 2.0, (("cohesive", 0.6),)):
-            rig.board.send(d, rig.svc_probe.addr)
-            rig.step(0.0005)
+        rig.drop("cohesive")
         deadline = time.monotonic() + 20
-        while rig.loop.stats.reports_sent == 0 and time.monotonic() < deadline:
-            rig.step(0.01)
-            time.sleep(0.005)
+        rig.step_until(lambda: rig.loop.stats.reports_sent > 0, deadline)
         got = rig.at_gcs()
         reports = [m for m in got if m.get_type() == "SOILPROBE_SOIL_REPORT"]
         assert len(reports) == 1
@@ -238,9 +248,7 @@ def test_impact_report_recording_and_request_message(tmp_path: Path) -> None:
         assert names[:4] == ["IMPACT", "SOIL_CLS", "FLAGS", "MISSING"]
         assert any(m.get_type() == "STATUSTEXT" and m.text.startswith("SOIL#1") for m in got)
         # the report goes out first; the model and the recording follow on the worker
-        while rig.loop.stats.recordings == 0 and time.monotonic() < deadline:
-            rig.step(0.01)
-            time.sleep(0.005)
+        rig.step_until(lambda: rig.loop.stats.recordings > 0, deadline)
         rig.at_gcs()
         files = Recorder(tmp_path / "rec").list()
         assert len(files) == 1
@@ -271,13 +279,8 @@ def test_recording_failure_keeps_reporting_and_goes_critical(tmp_path: Path) -> 
     rig = Rig(blocker / "rec")
     try:
         rig.step(1.0)
-        for d in board_datagrams(rig.board_codec, 2.0, (("frictional", 0.6),)):
-            rig.board.send(d, rig.svc_probe.addr)
-            rig.step(0.0005)
-        deadline = time.monotonic() + 20
-        while rig.loop.stats.recording_failures == 0 and time.monotonic() < deadline:
-            rig.step(0.01)
-            time.sleep(0.005)
+        rig.drop("frictional")
+        rig.step_until(lambda: rig.loop.stats.recording_failures > 0, time.monotonic() + 20)
         got = rig.at_gcs()
         assert [m.get_type() for m in got].count("SOILPROBE_SOIL_REPORT") == 1
         assert any(m.get_type() == "STATUSTEXT" and m.text.startswith("recording failed")
