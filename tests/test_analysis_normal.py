@@ -50,3 +50,15 @@ def test_sums_equal_the_explicit_basis_and_its_slope(probe: Probe, beta: float) 
     np.testing.assert_allclose(h6[:3], ref_h[:3], rtol=1e-10, atol=1e-9 * np.abs(ref_h[:3]).max())
     assert np.all(np.abs(g6 - ref_g) <= 1e-6 * scale + 1e-300)
     assert np.all(np.abs(h6 - ref_h) <= 1e-6 * np.sqrt(np.diag(ref_g) * float(y @ (w * y))))
+
+
+@pytest.mark.parametrize("probe", PROBES)
+@pytest.mark.parametrize("beta", [0.004, 0.03, 0.2, 0.55])
+def test_model_equals_the_explicit_basis_times_x(probe: Probe, beta: float) -> None:
+    z, v, dvdt, w, y = _data(probe, 2)
+    g = 9.81
+    sums = NormalSums(z, v, dvdt, w, y, probe, g)
+    x = np.array([1700.0, 3.0e4, 900.0])
+    ref = force_basis(z, v, dvdt, probe, beta, g) / probe.mass_kg @ x
+    got = sums.model(Constants.of(probe, beta), x)
+    np.testing.assert_allclose(got, ref, rtol=1e-11, atol=1e-12 * float(np.abs(ref).max()))

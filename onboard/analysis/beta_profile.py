@@ -32,8 +32,7 @@ DCHI2_90 = 2.7055  # 90 % quantile of chi2 with 1 degree of freedom
 
 def sigma_eff2(prob: BetaProblem, best: BetaFit, n_params: int) -> tuple[float, float, FloatArray]:
     """Residual variance per raw sample, inflated by the correlation time; and the model."""
-    b = prob.basis(best.beta)
-    model = b @ best.x
+    model = prob.model(best.beta, best.x)
     r = prob.y - model
     # a block mean of k samples has variance sigma^2/k and weight k: each fit point contributes
     # sigma^2 to chi2, so the degrees of freedom count fit points, not raw samples

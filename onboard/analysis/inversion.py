@@ -52,6 +52,7 @@ FloatArray = NDArray[np.float64]
 _GRID = np.geomspace(BETA_MIN, BETA_MAX, 8)  # the bracketing grid of a search without a start
 _GRID.setflags(write=False)
 MIN_FIT_POINTS = 12
+CHI2_TOL = 0.005
 
 
 @dataclass(frozen=True, slots=True)
@@ -183,7 +184,7 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
         j = int(np.argmin([f.chi2 for f in fits]))
         best = _grid_vertex(prob, law, _GRID, fits, j)
     # errors in variables: the model's own acceleration in the added-mass term from now on
-    prob.a_tilde = prob.basis(best.beta) @ best.x
+    prob.a_tilde = prob.model(best.beta, best.x)
     # the contact, to first order in the depth offset, applied exactly to the data (twice: the
     # first-order step undershoots when the onset fit was far off)
     f4 = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True))
@@ -193,8 +194,7 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     # the search proper, with the (residual) contact shift free at every beta (a quick fit, for
     # comparing laws, settles for a coarser tolerance)
     if intervals:
-        best = _refine(prob, law, best.beta / 1.3, best.beta * 1.3, 3e-3, keep, with_shift=True)
-        best = _vertex(prob, law, best, keep)
+        best = _parabolic(prob, law, best.beta, 1e-3, keep)
     elif search_span is not None and search_span > 1.0:
         best = _refine(prob, law, best.beta / search_span, best.beta * search_span, 3e-3, keep,
                        with_shift=True)
@@ -204,7 +204,7 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
                for d in (-0.03, 0.0, 0.03)]
         keep.extend(pts)
         best = _vertex(prob, law, min(pts, key=lambda f: f.chi2), keep)
-    prob.a_tilde = prob.basis(best.beta) @ best.x
+    prob.a_tilde = prob.model(best.beta, best.x)
     shift_total = f4.shift_m + f5.shift_m + best.shift_m
     n_par = len(law.columns) + (1 if rho0_kgm3 is None else 0)
     best = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True), with_cov=True)
@@ -226,6 +226,97 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
         model_accel_mps2=model, profile=tuple((f.beta, f.chi2) for f in profile),
         contact_shift_m=shift_total,
     )
+
+
+def _parabolic(prob: BetaProblem, law: StrengthLaw, start_beta: float, xatol: float,
+               keep: list[BetaFit], max_evals: int = 20) -> BetaFit:
+    """The profile's minimum over beta (contact shift free), from three points around
+    ``start_beta``, by successive parabolic interpolation in log beta: downhill steps (to the
+    parabola's vertex, at most four spacings) until the minimum is bracketed, then the vertex of
+    the parabola through the best point and its neighbours, until it moves less than ``xatol``.
+    Near its minimum the profile is a smooth parabola, so this takes a handful of evaluations
+    where a bounded Brent with the same tolerance takes about twenty; where it is not (a bound
+    or the tie taking over), the bracket still shrinks on every step. At most ``max_evals``
+    fits, every one appended to ``keep``."""
+    lo, hi = math.log(BETA_MIN), math.log(BETA_MAX)
+    seen: list[tuple[float, BetaFit]] = []
+
+    def at(lb: float) -> None:
+        lb = min(max(lb, lo), hi)
+        if any(abs(lb - x) < 1e-9 for x, _ in seen):
+            return
+        beta = math.exp(lb)
+        f = prob.solve(beta, law, prob.normal(beta, with_shift=True))
+        seen.append((lb, f))
+        keep.append(f)
+
+    d = 0.03
+    lb0 = min(max(math.log(start_beta), lo + d), hi - d)
+    for step in (-d, 0.0, d):
+        at(lb0 + step)
+    # a chi2 change this small moves the 90 % range's threshold (2.71 sigma^2) by under 1 %
+    chi2_tol = CHI2_TOL * min(f.chi2 for _, f in seen) / max(prob.w.size - 4, 1)
+    creeping = False
+    while len(seen) < max_evals:
+        seen.sort(key=lambda p: p[0])
+        xs = [x for x, _ in seen]
+        ys = [f.chi2 for _, f in seen]
+        j = min(range(len(ys)), key=ys.__getitem__)
+        n_before = len(seen)
+        if j in (0, len(xs) - 1):  # not bracketed yet: downhill
+            sign = -1.0 if j == 0 else 1.0
+            if (sign < 0 and xs[j] <= lo + 1e-9) or (sign > 0 and xs[j] >= hi - 1e-9):
+                break  # the minimum is on the edge of beta's range
+            k = [0, 1, 2] if j == 0 else [j - 2, j - 1, j]
+            spacing = abs(xs[k[1]] - xs[k[0]]) + abs(xs[k[2]] - xs[k[1]])
+            step = 1.6 * spacing
+            v = _vertex_of([xs[i] for i in k], [ys[i] for i in k])
+            if v is not None and sign * (v - xs[j]) > 0:
+                step = min(max(sign * (v - xs[j]), 0.5 * spacing), 4.0 * spacing)
+            at(xs[j] + sign * step)
+        else:
+            x3, y3 = xs[j - 1:j + 2], ys[j - 1:j + 2]
+            if x3[2] - x3[0] < 2.0 * xatol:
+                break
+            v = _vertex_of(x3, y3)
+            wide = x3[0] if x3[1] - x3[0] > x3[2] - x3[1] else x3[2]
+            if v is None or not x3[0] < v < x3[2] or (
+                    abs(v - x3[1]) < 0.1 * abs(wide - x3[1]) and abs(wide - x3[1]) > 8 * xatol
+                    and creeping):
+                # no parabola, or it keeps creeping up on the best point from one side: a golden
+                # step into the wider side shrinks the bracket instead (as Brent's method does)
+                v = x3[1] + 0.382 * (wide - x3[1])
+                creeping = False
+            else:
+                gain = y3[1] - _parabola_at(x3, y3, v)
+                if abs(v - x3[1]) < xatol or gain < chi2_tol:
+                    if abs(v - x3[1]) > 0.05 * xatol:
+                        at(v)  # the vertex itself: the 90 % range is measured from the minimum
+                    break
+                creeping = abs(v - x3[1]) < 0.1 * abs(wide - x3[1])
+            # never next to a bracket end: the parabola would not shrink the bracket
+            v = min(max(v, x3[0] + 0.5 * xatol), x3[2] - 0.5 * xatol)
+            at(v)
+        if len(seen) == n_before:
+            break
+    return min((f for _, f in seen), key=lambda f: f.chi2)
+
+
+def _parabola_at(x: list[float], y: list[float], v: float) -> float:
+    """The parabola through three points (x, y), at v."""
+    (x0, x1, x2), (y0, y1, y2) = x, y
+    d01, d12 = (y1 - y0) / (x1 - x0), (y2 - y1) / (x2 - x1)
+    return y0 + d01 * (v - x0) + (d12 - d01) / (x2 - x0) * (v - x0) * (v - x1)
+
+
+def _vertex_of(x: list[float], y: list[float]) -> float | None:
+    """The vertex of the parabola through three points, None if it opens downwards or is flat."""
+    (x0, x1, x2), (y0, y1, y2) = x, y
+    d01, d12 = (y1 - y0) / (x1 - x0), (y2 - y1) / (x2 - x1)
+    a = (d12 - d01) / (x2 - x0)
+    if not a > 0:
+        return None
+    return 0.5 * (x0 + x1) - d01 / (2.0 * a)
 
 
 def _phi_deg(fit: BetaFit, rho0_kgm3: float, rho_w_kgm3: float) -> float:
