@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from onboard.analysis.fitdata import FitData
+from onboard.analysis.linear_kernel import INSIDE, NOT_DEFINITE, PROJECTED, linear_step
 from onboard.analysis.linsolve import Face, LinearSolution, Tie, solve_bounded
 from onboard.analysis.normal import NormalSums
 from onboard.physics.force import force_basis
@@ -25,6 +26,7 @@ from onboard.physics.params import Probe
 from onboard.units import RHO_SOLID_KGM3
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 #: rho_f / rho_s stays near or below random close packing (paper §4); a margin above 0.64.
 RHO_F_MAX_FRACTION = 0.72
@@ -90,7 +92,7 @@ class BetaProblem:
         self.n_evals = 0
         self._layouts: dict[tuple[StrengthLaw, bool], tuple[list[int], FloatArray, FloatArray]] = {}
         self._faces: dict[tuple[StrengthLaw, bool], Face] = {}  # last constrained optimum, by layout
-        self._bounds_lists: dict[tuple[StrengthLaw, bool], tuple[list[float], list[float]]] = {}
+        self._arrays: dict[tuple[StrengthLaw, bool], tuple[IntArray, int, int]] = {}
 
     def basis(self, beta: float) -> FloatArray:
         """B at beta, explicitly (n x 3, per unit probe mass): for the model, not the search."""
@@ -146,71 +148,56 @@ class BetaProblem:
         shift c as a fourth unknown (model B x - c dB/dz x, the first-order effect of a depth offset c,
         bounded by SHIFT_MAX_M).
 
-        The systems have 1-4 unknowns: they are built and, while no bound is met (most trial
-        betas), solved in plain Python floats, as numpy's per-call cost would be most of the
-        time; a bound or the tie goes to the exact face solver (onboard.analysis.linsolve)."""
-        gl: list[list[float]] = nrm.g6.tolist()
-        hl: list[float] = nrm.h6.tolist()
-        yy = self.yy
-        rho_f = 0.0
-        if self.rho0 is not None:  # rho_f known: its column moves to the right-hand side
-            rho_f = self.rho0 / (1.0 - beta)
-            yy = yy - 2.0 * rho_f * hl[0] + rho_f * rho_f * gl[0][0]
-            hl = [hl[r] - rho_f * gl[r][0] for r in range(6)]
-        idx, lo, hi = self._layout(law, False)
-        g = [[gl[r][c] for c in idx] for r in idx]
-        h = [hl[r] for r in idx]
-        if nrm.with_shift:
-            # d(model)/dz at the linear solution without the shift (unbounded: it only sets the
-            # direction in which a depth offset moves the model)
-            xs = _cholesky_solve(g, h)
-            if xs is None:
-                xs = self._bounded(beta, law, False, g, h, yy, exact, False).x[idx].tolist()
-            x0 = [rho_f, 0.0, 0.0]
-            for a, r in enumerate(idx):
-                x0[r] = xs[a]
-            # the shift column is u = (dB/dz) x0: its sums follow from those of [B | dB/dz]
-            gu = [gl[r][3] * x0[0] + gl[r][4] * x0[1] + gl[r][5] * x0[2] for r in range(3)]
-            guu = sum(x0[c] * (gl[3 + c][3] * x0[0] + gl[3 + c][4] * x0[1] + gl[3 + c][5] * x0[2])
-                      for c in range(3))
-            hu = -(hl[3] * x0[0] + hl[4] * x0[1] + hl[5] * x0[2])
-            g = [row + [-gu[r]] for row, r in zip(g, idx, strict=True)]
-            g.append([-gu[r] for r in idx] + [guu])
-            h = h + [hu]
-        return self._bounded(beta, law, nrm.with_shift, g, h, yy, exact, with_cov, rho_f)
+        The usual case, the unconstrained minimum inside the bounds, is solved compiled
+        (onboard.analysis.linear_kernel); a bound or the tie goes to the exact face solver."""
+        shift = nrm.with_shift
+        idx4, lo, hi = self._layout(law, shift)
+        idx_arr, n0, tj = self._layout_arrays(law, shift)
+        rho_f = self.rho0 / (1.0 - beta) if self.rho0 is not None else 0.0
+        ratio, offset = TAN_PHI_MAX * (1 - beta), -TAN_PHI_MAX * self.rho_w
+        step = linear_step(nrm.g6, nrm.h6, self.yy, rho_f, idx_arr, n0, lo, hi, tj, ratio, offset,
+                           exact, with_cov)  # fmt: skip
+        if step.status == INSIDE or step.status == PROJECTED:
+            return BetaFit(beta, max(step.chi2, 0.0), step.x4[:3].copy(),
+                           step.cov if with_cov else NO_COV, float(step.x4[3]))
+        g, h, yy = step.g, step.h, step.yy
+        if step.status == NOT_DEFINITE:  # the unshifted system is singular: its bounded solution
+            x0 = self._bounded(beta, law, False, g[:n0, :n0], h[:n0], yy, exact, False, rho_f).x
+            gu = nrm.g6[:3, 3:] @ x0
+            hl = nrm.h6 - rho_f * nrm.g6[:, 0]
+            g[:n0, n0] = g[n0, :n0] = -gu[idx4[:n0]]
+            g[n0, n0] = float(x0 @ nrm.g6[3:, 3:] @ x0)
+            h[n0] = -float(hl[3:] @ x0)
+        return self._bounded(beta, law, shift, g, h, yy, exact, with_cov, rho_f)
 
-    def _bounded(self, beta: float, law: StrengthLaw, shift: bool, g: list[list[float]],
-                 h: list[float], yy: float, exact: bool, with_cov: bool, rho_f: float = 0.0
-                 ) -> BetaFit:
+    def _bounded(self, beta: float, law: StrengthLaw, shift: bool, g: FloatArray, h: FloatArray,
+                 yy: float, exact: bool, with_cov: bool, rho_f: float = 0.0) -> BetaFit:
         """min yy - 2 x.h + x.G.x over the layout's unknowns within their bounds and the tie."""
         idx, lo, hi = self._layout(law, shift)
-        lol, hil = self._bounds_lists[(law, shift)]
-        n = len(h)
-        tie = self.rho0 is None and 2 in idx
-        tj = idx.index(2) if tie else -1
-        ratio, offset = TAN_PHI_MAX * (1 - beta), -TAN_PHI_MAX * self.rho_w
-        xu = _cholesky_solve(g, h)
-        if xu is not None and all(lol[a] <= xu[a] <= hil[a] for a in range(n)) and not (
-                tie and xu[tj] > ratio * xu[0] + offset):
-            # at the unconstrained minimum G x = h, so chi2 = yy - x.h
-            chi2 = yy - sum(xu[a] * h[a] for a in range(n))
-            cov = _embed_cov(_cholesky_inverse(g), idx) if with_cov else NO_COV
-            return _fit(beta, chi2, xu, idx, rho_f, cov)
-        if not exact and xu is not None:  # a feasible point whose chi2 bounds the optimum's
-            xc = [min(max(xu[a], lol[a]), hil[a]) for a in range(n)]
-            if tie:
-                xc[tj] = min(xc[tj], ratio * xc[0] + offset)
-            chi2 = yy - 2.0 * sum(xc[a] * h[a] for a in range(n)) + sum(
-                xc[a] * g[a][b] * xc[b] for a in range(n) for b in range(n))
-            return _fit(beta, chi2, xc, idx, rho_f, NO_COV)
-        ties = (Tie(j=tj, i=0, ratio=ratio, offset=offset),) if tie else ()
+        _, _, tj = self._layout_arrays(law, shift)
+        ties = (Tie(j=tj, i=0, ratio=TAN_PHI_MAX * (1 - beta),
+                    offset=-TAN_PHI_MAX * self.rho_w),) if tj >= 0 else ()  # fmt: skip
         key = (law, shift)
         # the face the last solve of this layout ended on is the likeliest at a nearby beta
-        sol = solve_bounded(np.array(g), np.array(h), yy, lo, hi, ties, exact, self._faces.get(key))
+        sol = solve_bounded(g, h, yy, lo, hi, ties, exact, self._faces.get(key))
         if sol.face is not None:
             self._faces[key] = sol.face
+        x = np.zeros(4)
+        x[0] = rho_f
+        x[idx] = sol.x
         cov = _cov_full(sol, idx)[:3, :3].copy() if with_cov else NO_COV
-        return _fit(beta, sol.chi2, sol.x.tolist(), idx, rho_f, cov)
+        return BetaFit(beta, max(sol.chi2, 0.0), x[:3].copy(), cov, float(x[3]))
+
+    def _layout_arrays(self, law: StrengthLaw, shift: bool) -> tuple[IntArray, int, int]:
+        """The layout's unknowns as an array, how many are the law's (not the shift), and where
+        X = rho0 tan(phi) is among them if the tie bounds it (rho0 free), else -1."""
+        key = (law, shift)
+        if key not in self._arrays:
+            idx, _, _ = self._layout(law, shift)
+            n0 = len(idx) - (1 if shift else 0)
+            tj = idx.index(2) if self.rho0 is None and 2 in idx else -1
+            self._arrays[key] = (np.array(idx, dtype=np.int64), n0, tj)
+        return self._arrays[key]
 
     def _layout(self, law: StrengthLaw, shift: bool) -> tuple[list[int], FloatArray, FloatArray]:
         """Unknowns (indices into rho_f, sigma_c, X, c) and their bounds, cached per law."""
@@ -225,64 +212,7 @@ class BetaProblem:
             idx = cols if self.rho0 is None else cols[1:]
             self._layouts[key] = (idx, np.array([bound[c][0] for c in idx]),
                                   np.array([bound[c][1] for c in idx]))
-            self._bounds_lists[key] = ([bound[c][0] for c in idx], [bound[c][1] for c in idx])
         return self._layouts[key]
-
-def _cholesky_solve(a: list[list[float]], b: list[float]) -> list[float] | None:
-    """a x = b for a small symmetric positive definite a (Cholesky, plain floats); None if a is
-    not positive definite (to rounding)."""
-    n = len(b)
-    low = [[0.0] * n for _ in range(n)]
-    for i in range(n):
-        for j in range(i + 1):
-            acc = a[i][j] - sum(low[i][k] * low[j][k] for k in range(j))
-            if i == j:
-                if not acc > 1e-14 * abs(a[i][i]):
-                    return None
-                low[i][i] = math.sqrt(acc)
-            else:
-                low[i][j] = acc / low[j][j]
-    y = [0.0] * n
-    for i in range(n):
-        y[i] = (b[i] - sum(low[i][k] * y[k] for k in range(i))) / low[i][i]
-    x = [0.0] * n
-    for i in range(n - 1, -1, -1):
-        x[i] = (y[i] - sum(low[k][i] * x[k] for k in range(i + 1, n))) / low[i][i]
-    return x
-
-
-def _cholesky_inverse(a: list[list[float]]) -> list[list[float]] | None:
-    """The inverse of a small symmetric positive definite a, column by column; None if singular."""
-    n = len(a)
-    cols = [_cholesky_solve(a, [1.0 if r == c else 0.0 for r in range(n)]) for c in range(n)]
-    if any(col is None for col in cols):
-        return None
-    return [[cols[c][r] for c in range(n)] for r in range(n)]  # type: ignore[index]
-
-
-def _embed_cov(inv: list[list[float]] | None, idx: list[int]) -> FloatArray:
-    """The covariance of (rho_f, sigma_c, X) per unit noise variance from the inverse of the
-    solved unknowns' G (``idx``: which unknowns those were; 3 is the contact shift)."""
-    cov = np.zeros((3, 3))
-    if inv is None:
-        cov[:] = np.nan
-        return cov
-    for a, r in enumerate(idx):
-        for b, c in enumerate(idx):
-            if r < 3 and c < 3:
-                cov[r, c] = inv[a][b]
-    return cov
-
-
-def _fit(beta: float, chi2: float, xs: list[float], idx: list[int], rho_f: float, cov: FloatArray
-         ) -> BetaFit:
-    """The BetaFit of solved unknowns ``xs`` at ``idx`` (rho_f, sigma_c, X, shift), rho_f given
-    where it is not among them."""
-    x = [rho_f, 0.0, 0.0, 0.0]
-    for a, r in enumerate(idx):
-        x[r] = xs[a]
-    return BetaFit(beta, max(chi2, 0.0), np.array(x[:3]), cov, x[3])
-
 
 def _rho_f_bounds(rho_w: float) -> tuple[float, float]:
     """rho_f's range (kg/m^3): solid fractions 0.2-0.72 of dry grains; under water (rho_w > 0) a
