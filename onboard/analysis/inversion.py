@@ -331,11 +331,10 @@ def _grid_parabola(prob: BetaProblem, law: StrengthLaw, grid: FloatArray, fits: 
     it is better than the grid point; None otherwise (and with rho0 given: the valley is too sharp
     for the coarse grid)."""
     if 0 < j < grid.size - 1 and prob.rho0 is None:
-        x = np.log(grid[j - 1:j + 2])
-        y = np.array([f.chi2 for f in fits[j - 1:j + 2]])
-        a, b, _ = np.polyfit(x, y, 2)
-        if a > 0:
-            lb = float(np.clip(-b / (2 * a), x[0], x[2]))
+        x = [math.log(float(b)) for b in grid[j - 1:j + 2]]
+        v = _vertex_of(x, [f.chi2 for f in fits[j - 1:j + 2]])
+        if v is not None:
+            lb = min(max(v, x[0]), x[2])
             f = prob.solve(math.exp(lb), law, prob.normal(math.exp(lb)))
             if f.chi2 < fits[j].chi2:
                 return f
@@ -356,15 +355,12 @@ def _vertex(prob: BetaProblem, law: StrengthLaw, best: BetaFit, keep: list[BetaF
     pts = sorted(keep, key=lambda f: f.chi2)[:3]
     if len(pts) < 3:
         return best
-    x = np.array([math.log(f.beta) for f in pts])
-    y = np.array([f.chi2 for f in pts])
-    if np.ptp(x) <= 0:
+    pts = sorted(pts, key=lambda f: f.beta)
+    x = [math.log(f.beta) for f in pts]
+    if not x[0] < x[1] < x[2]:
         return best
-    a, b, _ = np.polyfit(x, y, 2)
-    if a <= 0:
-        return best
-    lb = -b / (2 * a)
-    if not min(x) - 1e-9 <= lb <= max(x) + 1e-9:
+    lb = _vertex_of(x, [f.chi2 for f in pts])
+    if lb is None or not x[0] - 1e-9 <= lb <= x[2] + 1e-9:
         return best
     f = prob.solve(math.exp(lb), law, prob.normal(math.exp(lb), with_shift=True))
     keep.append(f)

@@ -83,38 +83,38 @@ class Constants:
                    v2c, f2c)
 
 
-def _lin_quad(e0: float, e1: float, c0: float, c1: float, c2: float
-              ) -> tuple[float, float, float, float]:
-    """(e0 + e1 u)(c0 + c1 u + c2 u^2), coefficients in ascending powers of u."""
-    return e0 * c0, e0 * c1 + e1 * c0, e0 * c2 + e1 * c1, e1 * c2
-
-
 def _stage2_polynomials(rp: float, lc: float, q: float, k: float, ar: float, a3z: float
                         ) -> tuple[tuple[float, float, float, float], tuple[float, float, float]]:
     """V_BCDG2 (A3) as a cubic and F_BCDG2 + F_DFG2 (A5 + A6) as a quadratic in u = Z - Lc, from the
     points of A3, each linear in u: r_beta = ar (Lc + u), Z3 = a3z (Lc + u) (rim C),
     r_beta1 = rp + k u, Z1 = Lc + (1 - 1/q) u (point D), L_HI = (1 - q)/q u. Plain scalar arithmetic:
-    it runs once per trial beta of the inversion."""
+    it runs once per trial beta of the inversion. Each product (e0 + e1 u)(c0 + c1 u + c2 u^2) is
+    written out in ascending powers of u."""
     p3 = math.pi / 3.0
     a0, a1 = ar * lc, ar  # r_beta
     g0, g1 = a3z * lc, a3z  # Z3
     # cone BC: Z3 r_beta^2
-    cone = _lin_quad(g0, g1, a0 * a0, 2 * a0 * a1, a1 * a1)
+    c0, c1, c2 = a0 * a0, 2 * a0 * a1, a1 * a1
+    cone = (g0 * c0, g0 * c1 + g1 * c0, g0 * c2 + g1 * c1, g1 * c2)
     # frustum CD: (Z1 - Z3)(r_beta^2 + r_beta1^2 + r_beta r_beta1)
-    frustum = _lin_quad(lc - g0, (1.0 - 1.0 / q) - g1,
-                        a0 * a0 + rp * rp + a0 * rp,
-                        2 * a0 * a1 + 2 * rp * k + a0 * k + a1 * rp,
-                        a1 * a1 + k * k + a1 * k)
+    e0, e1 = lc - g0, (1.0 - 1.0 / q) - g1
+    c0 = a0 * a0 + rp * rp + a0 * rp
+    c1 = 2 * a0 * a1 + 2 * rp * k + a0 * k + a1 * rp
+    c2 = a1 * a1 + k * k + a1 * k
+    frustum = (e0 * c0, e0 * c1 + e1 * c0, e0 * c2 + e1 * c1, e1 * c2)
     # ring DG: L_HI (rp^2 + r_beta1^2 + rp r_beta1) = L_HI (3 rp^2 + 3 rp k u + k^2 u^2)
-    ring = _lin_quad(0.0, (1.0 - q) / q, 3 * rp * rp, 3 * rp * k, k * k)
-    vol = [p3 * (x + y + z) for x, y, z in zip(cone, frustum, ring, strict=True)]
-    vol[0] -= p3 * lc * rp * rp
+    h1 = (1.0 - q) / q
+    ring = (0.0, h1 * 3 * rp * rp, h1 * 3 * rp * k, h1 * k * k)
+    v0 = p3 * (cone[0] + frustum[0] + ring[0]) - p3 * lc * rp * rp
+    v1 = p3 * (cone[1] + frustum[1] + ring[1])
+    v2 = p3 * (cone[2] + frustum[2] + ring[2])
+    v3 = p3 * (cone[3] + frustum[3] + ring[3])
     # DFG: u (pi/3)(rp^2 + rp r_beta1 + r_beta1^2) - pi rp^2 u, the soil left behind
-    dfg = _lin_quad(0.0, 1.0, p3 * 3 * rp * rp, p3 * 3 * rp * k, p3 * k * k)
-    total = [v + d for v, d in zip(vol, dfg, strict=True)]
-    total[1] -= math.pi * rp * rp
+    t1 = v1 + p3 * 3 * rp * rp - math.pi * rp * rp
+    t2 = v2 + p3 * 3 * rp * k
+    t3 = v3 + p3 * k * k
     # F = d(V + V_DFG)/du = d/dZ
-    return (vol[3], vol[2], vol[1], vol[0]), (3 * total[3], 2 * total[2], total[1])
+    return (v3, v2, v1, v0), (3 * t3, 2 * t2, t1)
 
 
 @dataclass(frozen=True, slots=True)
