@@ -56,3 +56,39 @@ def test_the_preliminary_report_leaves_before_the_full_analysis(monkeypatch: pyt
     finally:
         full_may_finish.set()
         assert w.stop(10.0)
+
+
+def test_the_worker_warms_the_kernels_up_before_its_first_job() -> None:
+    """The warm-up runs first on the worker's thread (never on the caller's); a failing one is
+    logged, and the jobs still run."""
+    calls: list[str] = []
+
+    def warm() -> None:
+        calls.append(threading.current_thread().name)
+        raise RuntimeError("no compiler here")
+
+    tr = synthesize(Soil(1700.0, 0.03, 0.0, 42.0), PROBE, 8.0, seed=5)
+    impact = detect_impacts(tr.t_s, tr.accel_mps2, DetectorConfig())[0]
+    w = Worker(None, lambda since: (), warm_up=warm)
+    try:
+        assert w.submit(Job(impact, (), AnalysisConfig(PROBE, resimulate=False), {}, {}, 0.0, 0.0,
+                            record=False))
+        done: list = []
+        deadline = time.monotonic() + 30.0
+        while not any(r.done for r in done) and time.monotonic() < deadline:
+            done += w.results()
+            time.sleep(0.01)
+        assert calls == ["analysis-worker"]
+        assert any(r.analysis is not None and not r.preliminary for r in done)
+    finally:
+        assert w.stop(10.0)
+
+
+def test_warm_up_loads_the_inversion_kernels() -> None:
+    from onboard.analysis.inversion import warm_up
+    from onboard.analysis.linear_kernel import _step as linear_step_kernel
+    from onboard.analysis.normal_kernel import _psi, _step
+
+    warm_up()
+    for kernel in (_step, _psi, linear_step_kernel):
+        assert kernel.signatures, kernel  # compiled (or loaded from the cache) for real inputs

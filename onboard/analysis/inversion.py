@@ -45,7 +45,7 @@ from onboard.analysis.fitdata import FitData
 from onboard.physics.medium import AIR, Medium
 from onboard.physics.params import Probe
 
-__all__ = ["InversionResult", "StrengthLaw", "coarse_fits", "invert", "quick_fits"]
+__all__ = ["InversionResult", "StrengthLaw", "coarse_fits", "invert", "quick_fits", "warm_up"]
 
 FloatArray = NDArray[np.float64]
 
@@ -317,6 +317,21 @@ def _vertex_of(x: list[float], y: list[float]) -> float | None:
     if not a > 0:
         return None
     return 0.5 * (x0 + x1) - d01 / (2.0 * a)
+
+
+def warm_up() -> None:
+    """Load the search's compiled kernels (numba: from its cache beside the modules, or compiled
+    on the first run after an install, a few seconds) by inverting a small made-up data set, so
+    that the first impact's analysis does not wait for them."""
+    n = 40
+    t = np.linspace(0.0, 0.04, n)
+    v = np.linspace(8.0, 0.5, n)
+    z = np.cumsum(v) * (t[1] - t[0])
+    a = np.full(n, 150.0)
+    data = FitData(t, z, v, a, np.ones(n), a.copy())
+    probe = Probe(8.0, 0.051, 30.0, 0.4, 0.3, 0.5)
+    invert(data, probe, 9.81, StrengthLaw.FRICTIONAL)
+    invert(data, probe, 9.81, StrengthLaw.COHESIVE, rho0_kgm3=1600.0)
 
 
 def _phi_deg(fit: BetaFit, rho0_kgm3: float, rho_w_kgm3: float) -> float:

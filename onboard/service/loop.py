@@ -14,6 +14,7 @@ import logging
 import time
 from collections.abc import Callable
 
+from onboard.analysis.inversion import warm_up
 from onboard.link.transport import Addr, Transport
 from onboard.recorder import Recorder
 from onboard.service.actions import Log, Send, StartJob
@@ -49,7 +50,8 @@ class ServiceLoop:
         self.capture = capture if capture is not None else LogCapture(clock)
         self.core = ServiceCore(cfg, clock(), shared=links.shared, record=recorder is not None,
                                 wall_clock=wall_clock)  # fmt: skip
-        self.worker = Worker(recorder, self.capture.lines_since, cfg.worker_queue)
+        # the worker loads the inversion's compiled kernels first, while the loop takes samples
+        self.worker = Worker(recorder, self.capture.lines_since, cfg.worker_queue, warm_up=warm_up)
 
     @property
     def stats(self) -> ServiceStats:

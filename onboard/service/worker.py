@@ -71,7 +71,8 @@ class Worker:
     """
 
     def __init__(self, recorder: Recorder | None, lines_since: Callable[[float], tuple[LogLine, ...]],
-                 queue_len: int = 4) -> None:  # fmt: skip
+                 queue_len: int = 4, warm_up: Callable[[], None] | None = None) -> None:  # fmt: skip
+        self._warm_up = warm_up  # run first on the thread (the analysis's compiled kernels)
         self._recorder = recorder
         self._lines_since = lines_since
         self._jobs: queue.Queue[Job | None] = queue.Queue(maxsize=queue_len)
@@ -115,6 +116,13 @@ class Worker:
         return not self._thread.is_alive()
 
     def _run(self) -> None:
+        if self._warm_up is not None:
+            try:
+                self._warm_up()
+            except Exception:  # noqa: BLE001 - the first analysis then compiles what it needs
+                log.exception("warming up the analysis failed")
+            else:
+                log.info("analysis kernels ready")
         while True:
             job = self._jobs.get()
             if job is None:
