@@ -31,3 +31,20 @@ def test_spikes_found_at_their_depths() -> None:
     np.testing.assert_allclose(s.depth_m, depths, atol=1e-4)
     assert s.grain_size_m() is not None and abs(s.grain_size_m() - 0.015) < 1e-4
     assert s.mask.sum() >= 5 * depths.size
+
+
+def test_a_pulse_too_large_for_a_grain_is_left_out() -> None:
+    """Grain pulses at 5 m/s, and at the end, near the stop (0.2 m/s), one with the impulse of a
+    stiff layer: a grain with that momentum would be ~0.2 m across, so it is no grain."""
+    t = np.arange(4000) / 20000.0
+    v = np.linspace(5.0, 0.2, t.size)
+    z = np.cumsum(v) / 20000.0
+    resid = np.random.default_rng(1).normal(0, 0.2, t.size)
+    for d_i in range(400, 3400, 300):
+        resid[d_i - 2:d_i + 3] += [20, 60, 100, 60, 20]
+    resid[3700:3760] += 400.0 * np.sin(np.linspace(0.0, np.pi, 60))  # 3 ms at 400 m/s^2
+    s = find_spikes(t, z, v, resid, noise_mps2=0.2, scale_mps2=100.0)
+    kept = s.without_steps(probe_mass_kg=7.0, max_grain_m=0.1)
+    assert kept.steps == 1 and kept.count == s.count - 1
+    assert float(kept.depth_m.max()) < float(z[3600])  # the late one is the one left out
+    assert kept.without_steps(7.0, 0.1).steps == 1  # nothing more to leave out

@@ -112,9 +112,9 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     smooth = _best_fit(fits)
     spikes = _spikes_of(smooth, kin.t_s, kin.depth_m, kin.v_mps, soil_a, m, cfg, clipped, fluid)
     layered = None
-    if spikes.count <= FEW_SPIKES:
-        # a layer interface also leaves a bump or two in a smooth fit's residual: where two layers
-        # explain the trace, those are not grains
+    if spikes.count <= FEW_SPIKES or spikes.steps:
+        # a layer interface also leaves a bump or two in a smooth fit's residual (or a pulse too
+        # large for a grain): where two layers explain the trace, those are not grains
         layered = _layers(data, smooth, m, cfg, flags)
         if layered is not None:
             spikes = Spikes(np.zeros(0), np.zeros(0), spikes.threshold_mps2, 0.0)
@@ -162,6 +162,9 @@ MIN_IMPACT_SPEED_MPS = 0.5
 MISFIT_CONFIDENCE = 0.4
 #: With this many spikes or fewer, a two-layer ground is tried before grains.
 FEW_SPIKES = 2
+#: A pulse whose impulse would take a grain larger than this (or twice the probe's diameter) is
+#: not a grain contact: the accepted gravels stop at 30 mm.
+MAX_GRAIN_M = 0.1
 #: The laws whose fits of the whole trace (grains and all) decide the class.
 SMOOTH_LAWS = (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE)
 
@@ -194,7 +197,8 @@ def _layers(data: FitData, fit: InversionResult, m: MeasuredImpact, cfg: Analysi
             flags: set[Flag]) -> TwoLayerFit | None:
     """Flag structure left in the residual (``model_misfit``) and, where two layers explain it
     markedly better, return them (``layered``)."""
-    if not fit.success:
+    # a fit at the edge of beta's range still has a model, and its residual says as much
+    if fit.model_accel_mps2.size != data.accel_mps2.size or not math.isfinite(fit.chi2):
         return None
     noise = m.noise_mps2 * math.sqrt(m.noise_corr_samples)
     stat, rms = misfit_statistic(data, fit.model_accel_mps2, noise)
@@ -276,8 +280,9 @@ def _spikes_of(both: InversionResult, t: FloatArray, z: FloatArray, v: FloatArra
         resid = np.where(near, 0.0, resid)
     scale = float(np.mean(np.abs(soil_a))) if soil_a.size else 0.0
     lc = cfg.probe.cone_length_m
-    return find_spikes(t, zz, v, resid, m.noise_mps2, scale,
-                       (lc, lc / math.cos(cfg.probe.theta_rad) ** 2))
+    found = find_spikes(t, zz, v, resid, m.noise_mps2, scale,
+                        (lc, lc / math.cos(cfg.probe.theta_rad) ** 2))  # fmt: skip
+    return found.without_steps(cfg.probe.mass_kg, max(MAX_GRAIN_M, 2.0 * cfg.probe.diameter_m))
 
 
 def model_fit(report: SoilReport, cfg: AnalysisConfig, kinematics: Kinematics | None = None

@@ -9,6 +9,7 @@ size directly.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -34,6 +35,7 @@ class Spikes:
     mask: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))  # samples in spikes
     area_mps: FloatArray = field(default_factory=lambda: np.zeros(0))  # each spike's integral (m/s)
     speed_mps: FloatArray = field(default_factory=lambda: np.zeros(0))  # probe speed at each spike
+    steps: int = 0  # pulses too large to be grains, left out (Spikes.without_steps)
 
     @property
     def count(self) -> int:
@@ -72,6 +74,22 @@ class Spikes:
         j = probe_mass_kg * self.area_mps[ok]
         d = np.cbrt(6.0 * j / (GRAIN_MASS_FACTOR * RHO_SOLID_KGM3 * math.pi * self.speed_mps[ok]))
         return float(np.median(d))
+
+    def without_steps(self, probe_mass_kg: float, max_grain_m: float) -> Spikes:
+        """These spikes less those whose own impulse, at the probe's speed there, would take a
+        grain larger than ``max_grain_m`` (m): a contact's impulse is the grain's momentum, so a big
+        pulse at a low speed (a stiff layer met near the stop) is no grain. ``steps`` counts them."""
+        ok = (self.area_mps > 0) & (self.speed_mps > 0)
+        d = np.full(self.count, np.inf)
+        j = probe_mass_kg * self.area_mps[ok]
+        d[ok] = np.cbrt(6.0 * j / (GRAIN_MASS_FACTOR * RHO_SOLID_KGM3 * math.pi * self.speed_mps[ok]))
+        big = d > max_grain_m
+        if not big.any():
+            return self
+        keep = ~big
+        return dataclasses.replace(self, depth_m=self.depth_m[keep], height_mps2=self.height_mps2[keep],
+                                   area_mps=self.area_mps[keep], speed_mps=self.speed_mps[keep],
+                                   steps=self.steps + int(big.sum()))  # fmt: skip
 
     def spacing_ratio(self, probe_mass_kg: float) -> float | None:
         """Lower-quartile spacing of contacts over the impulse diameter: about 1 where grains touch
