@@ -1,0 +1,66 @@
+"""The compiled solve at one beta (onboard.analysis.linear_kernel) against the exact face solver
+(onboard.analysis.linsolve) on the same cut systems: where it answers (the unconstrained minimum
+inside the bounds, or projected for a search) it answers as solve_bounded does."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from onboard.analysis.linear_kernel import BOUND_MET, INSIDE, PROJECTED, linear_step
+from onboard.analysis.linsolve import Tie, solve_bounded
+
+
+def _system(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, float]:
+    a = rng.normal(size=(40, 6)) * np.array([1.0, 3.0, 0.5, 2.0, 1.0, 0.2])
+    y = a @ rng.normal(size=6) + rng.normal(0, 0.3, 40)
+    return a.T @ a, a.T @ y, float(y @ y)
+
+
+def test_the_compiled_step_agrees_with_the_face_solver() -> None:
+    rng = np.random.default_rng(3)
+    seen = {INSIDE: 0, PROJECTED: 0, BOUND_MET: 0}
+    for trial in range(400):
+        g6, h6, yy = _system(rng)
+        shift = trial % 2 == 1
+        idx4 = np.array([0, 2, 3] if shift else [0, 2], dtype=np.int64)
+        n0 = 2
+        lo = np.array([-4.0, -4.0, -2.0][: idx4.size])
+        hi = np.array([4.0, np.inf, 2.0][: idx4.size])
+        ratio, offset = 0.8, 0.0
+        exact = trial % 4 < 2
+        step = linear_step(g6, h6, yy, 0.0, idx4, n0, lo, hi, 1, ratio, offset, exact, True)
+        seen[step.status] += 1
+        ref = solve_bounded(step.g, step.h, step.yy, lo, hi, (Tie(j=1, i=0, ratio=ratio),), exact)
+        if step.status == INSIDE:
+            np.testing.assert_allclose(step.x4[idx4], ref.x, rtol=1e-9, atol=1e-9)
+            assert abs(step.chi2 - ref.chi2) <= 1e-9 * max(1.0, abs(ref.chi2))
+            inv = np.linalg.inv(step.g)
+            keep = [a for a, c in enumerate(idx4) if c < 3]
+            cols = [int(c) for c in idx4 if c < 3]
+            np.testing.assert_allclose(step.cov[np.ix_(cols, cols)], inv[np.ix_(keep, keep)],
+                                       rtol=1e-9, atol=1e-12)
+        elif step.status == PROJECTED:
+            assert not exact
+            np.testing.assert_allclose(step.x4[idx4], ref.x, rtol=1e-9, atol=1e-9)
+            assert abs(step.chi2 - ref.chi2) <= 1e-9 * max(1.0, abs(ref.chi2))
+        else:
+            assert exact and step.status == BOUND_MET
+            # the face solver's optimum is feasible and no worse than the projected point
+            assert np.all(ref.x >= lo - 1e-9) and np.all(ref.x <= hi + 1e-9)
+    assert min(seen.values()) > 20  # every kind of answer was exercised
+
+
+def test_a_given_rho_f_moves_to_the_right_hand_side() -> None:
+    rng = np.random.default_rng(4)
+    g6, h6, yy = _system(rng)
+    rho_f = 0.7
+    idx4 = np.array([1, 2], dtype=np.int64)  # sigma_c and X free, rho_f given
+    step = linear_step(g6, h6, yy, rho_f, idx4, 2, np.full(2, -np.inf), np.full(2, np.inf), -1,
+                       0.0, 0.0, True, False)
+    assert step.status == INSIDE
+    # the full 3-unknown least squares with x0 fixed at rho_f
+    x12 = np.linalg.solve(g6[1:3, 1:3], h6[1:3] - rho_f * g6[1:3, 0])
+    np.testing.assert_allclose(step.x4[1:3], x12, rtol=1e-10)
+    x = np.array([rho_f, *x12])
+    chi2 = yy - 2 * x @ h6[:3] + x @ g6[:3, :3] @ x
+    assert abs(step.chi2 - chi2) <= 1e-8 * abs(chi2)
