@@ -84,11 +84,20 @@ def test_the_worker_warms_the_kernels_up_before_its_first_job() -> None:
         assert w.stop(10.0)
 
 
-def test_warm_up_loads_the_inversion_kernels() -> None:
-    from onboard.analysis.inversion import warm_up
-    from onboard.analysis.linear_kernel import _step as linear_step_kernel
-    from onboard.analysis.normal_kernel import _psi, _step
+def test_warm_up_runs_a_whole_inversion() -> None:
+    from onboard.analysis import inversion
 
-    warm_up()
-    for kernel in (_step, _psi, linear_step_kernel):
-        assert kernel.signatures, kernel  # compiled (or loaded from the cache) for real inputs
+    calls: list[str] = []
+    real = inversion.invert
+
+    def counted(*args, **kwargs):  # type: ignore[no-untyped-def]
+        res = real(*args, **kwargs)
+        calls.append(res.message)
+        return res
+
+    inversion.invert = counted  # type: ignore[assignment]
+    try:
+        inversion.warm_up()
+    finally:
+        inversion.invert = real  # type: ignore[assignment]
+    assert len(calls) == 2 and all(isinstance(m, str) for m in calls)

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from onboard.analysis.fitdata import FitData
-from onboard.analysis.linear_kernel import INSIDE, NOT_DEFINITE, PROJECTED, linear_step
+from onboard.analysis.kernels import INSIDE, NOT_DEFINITE, PROJECTED, Arrays, layout_arrays, linear_step
 from onboard.analysis.linsolve import Face, LinearSolution, Tie, solve_bounded
 from onboard.analysis.normal import NormalSums
 from onboard.physics.force import force_basis
@@ -92,7 +92,7 @@ class BetaProblem:
         self.n_evals = 0
         self._layouts: dict[tuple[StrengthLaw, bool], tuple[list[int], FloatArray, FloatArray]] = {}
         self._faces: dict[tuple[StrengthLaw, bool], Face] = {}  # last constrained optimum, by layout
-        self._arrays: dict[tuple[StrengthLaw, bool], tuple[IntArray, int, int]] = {}
+        self._arrays: dict[tuple[StrengthLaw, bool], tuple[Arrays, int, int]] = {}
 
     def basis(self, beta: float) -> FloatArray:
         """B at beta, explicitly (n x 3, per unit probe mass): for the model, not the search."""
@@ -149,14 +149,14 @@ class BetaProblem:
         bounded by SHIFT_MAX_M).
 
         The usual case, the unconstrained minimum inside the bounds, is solved compiled
-        (onboard.analysis.linear_kernel); a bound or the tie goes to the exact face solver."""
+        (onboard.analysis.kernels); a bound or the tie goes to the exact face solver."""
         shift = nrm.with_shift
         idx4, lo, hi = self._layout(law, shift)
         idx_arr, n0, tj = self._layout_arrays(law, shift)
         rho_f = self.rho0 / (1.0 - beta) if self.rho0 is not None else 0.0
         ratio, offset = TAN_PHI_MAX * (1 - beta), -TAN_PHI_MAX * self.rho_w
-        step = linear_step(nrm.g6, nrm.h6, self.yy, rho_f, idx_arr, n0, lo, hi, tj, ratio, offset,
-                           exact, with_cov)  # fmt: skip
+        step = linear_step(nrm.g6, nrm.h6, self.yy, rho_f, idx_arr, n0, tj, ratio, offset, exact,
+                           with_cov)
         if step.status == INSIDE or step.status == PROJECTED:
             return BetaFit(beta, max(step.chi2, 0.0), step.x4[:3].copy(),
                            step.cov if with_cov else NO_COV, float(step.x4[3]))
@@ -188,15 +188,16 @@ class BetaProblem:
         cov = _cov_full(sol, idx)[:3, :3].copy() if with_cov else NO_COV
         return BetaFit(beta, max(sol.chi2, 0.0), x[:3].copy(), cov, float(x[3]))
 
-    def _layout_arrays(self, law: StrengthLaw, shift: bool) -> tuple[IntArray, int, int]:
-        """The layout's unknowns as an array, how many are the law's (not the shift), and where
-        X = rho0 tan(phi) is among them if the tie bounds it (rho0 free), else -1."""
+    def _layout_arrays(self, law: StrengthLaw, shift: bool) -> tuple[Arrays, int, int]:
+        """The layout's unknowns and bounds for the kernel, how many unknowns are the law's (not
+        the shift), and where X = rho0 tan(phi) is among them if the tie bounds it (rho0 free),
+        else -1."""
         key = (law, shift)
         if key not in self._arrays:
-            idx, _, _ = self._layout(law, shift)
+            idx, lo, hi = self._layout(law, shift)
             n0 = len(idx) - (1 if shift else 0)
             tj = idx.index(2) if self.rho0 is None and 2 in idx else -1
-            self._arrays[key] = (np.array(idx, dtype=np.int64), n0, tj)
+            self._arrays[key] = (layout_arrays(np.array(idx, dtype=np.int64), lo, hi), n0, tj)
         return self._arrays[key]
 
     def _layout(self, law: StrengthLaw, shift: bool) -> tuple[list[int], FloatArray, FloatArray]:

@@ -320,9 +320,8 @@ def _vertex_of(x: list[float], y: list[float]) -> float | None:
 
 
 def warm_up() -> None:
-    """Load the search's compiled kernels (numba: from its cache beside the modules, or compiled
-    on the first run after an install, a few seconds) by inverting a small made-up data set, so
-    that the first impact's analysis does not wait for them."""
+    """Run the search once on a small made-up data set, so that the first impact's analysis does
+    not pay for what a first run costs (the modules' first calls, numpy's and the kernels' setup)."""
     n = 40
     t = np.linspace(0.0, 0.04, n)
     v = np.linspace(8.0, 0.5, n)

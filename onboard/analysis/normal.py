@@ -12,7 +12,7 @@ depend on beta at all. So
 where the 23 columns of Psi are functions of the data only (built once per data set), M is a 23 x 6
 matrix of beta's coefficients, and E holds the one part that is not a polynomial, the frustum term of
 the stage-2 strength area A4, on the few stage-2 rows. The sums then cost a few 23 x 23 products and
-one pass over the stage-2 rows per beta (onboard.analysis.normal_kernel, compiled) instead of a pass
+one pass over the stage-2 rows per beta (onboard.analysis.kernels, compiled C) instead of a pass
 over every fit point. Units: SI; the basis is per unit probe mass (m/s^2 per unit parameter).
 """
 
@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.analysis.normal_kernel import model_accel, normal_step, psi_columns
+from onboard.analysis.kernels import Arrays, model_accel, normal_step, psi_columns, sums_arrays
 from onboard.physics.force import axial_factor
 from onboard.physics.geometry import Constants
 from onboard.physics.params import Probe
@@ -71,27 +71,25 @@ class NormalSums:
         # stage 2, for A4's frustum term (not a polynomial)
         self._u2 = np.ascontiguousarray(u2)
         self._z2 = np.ascontiguousarray(z2)
-        self._w2 = w[s2]
-        self._wy2 = w[s2] * y_mps2[s2]
-        self._psi2_w = np.ascontiguousarray(psi_w[s2])
-        self._p = np.ascontiguousarray(self._p)
+        self._sums = sums_arrays(self._p, self._q, _M_CELL_ARRAY, psi_w[s2], u2, z2, w[s2],
+                                 w[s2] * y_mps2[s2])  # fmt: skip
+        self._model_in: Arrays | None = None  # for model(), made on first use
 
     def normal(self, k: Constants) -> tuple[FloatArray, FloatArray]:
         """B^T W B and B^T W y for [B | dB/dz] at the beta of ``k``: a 6 x 6 matrix and a 6-vector
         (the columns of B per unit rho_f, sigma_c and rho0 tan(phi), then their depth derivatives)."""
-        values, frustum = self._coefficients(k)
-        return normal_step(self._p, self._q, _M_CELL_ARRAY, values, self._psi2_w, self._u2,
-                           self._z2, self._w2, self._wy2, frustum)  # fmt: skip
+        return normal_step(self._sums, self._coefficients(k))
 
     def model(self, k: Constants, x: FloatArray) -> FloatArray:
         """B x at every fit point (m/s^2) for the soil parameters x = (rho_f, sigma_c, rho0 tan
         phi) at the beta of ``k``: what force_basis(...) @ x gives, from the same sums."""
-        values, frustum = self._coefficients(k)
-        return model_accel(self._psi, _M_CELL_ARRAY, values, self._i2, self._u2, self._z2, frustum,
+        if self._model_in is None:
+            self._model_in = Arrays(self._psi, self._u2, self._z2)
+        return model_accel(self._model_in, self._i2, _M_CELL_ARRAY, self._coefficients(k),
                            np.ascontiguousarray(x, dtype=np.float64))  # fmt: skip
 
-    def _coefficients(self, k: Constants) -> tuple[FloatArray, FloatArray]:
-        """The values of M at _M_CELLS, and the constants of A4's frustum term, at beta."""
+    def _coefficients(self, k: Constants) -> FloatArray:
+        """The values of M at _M_CELLS, then the 8 constants of A4's frustum term, at beta."""
         mp = self.probe.mass_kg
         mu = self.probe.friction_coefficient / mp
         k0 = self._kk * self._s / mp  # inertia: K sin(theta) (F v^2 + V dv/dt)
@@ -102,7 +100,7 @@ class NormalSums:
         s1, s3 = k1 * k.a1c, k1 * k.a3
         ar, a3z = k.s * k.c / k.q, 1.0 - k.s * k.s / k.q
         s2c = k1 * math.pi * ar * math.hypot(ar, a3z)  # K a1: A4's cone term per Z^2
-        values = np.array((
+        return np.array((
             # B0 (rho_f): K sin(theta) (F v^2 + V dv/dt), stage by stage; then its slope
             k0 * k.b1, k0 * f0, k0 * f1, k0 * f2, k0 * c0, k0 * c1, k0 * c2, k0 * c3, k0 * k.f3,
             k0 * k.v3,
@@ -111,9 +109,7 @@ class NormalSums:
             s1, s3, mu, kg * s1, kg * s3, kg * mu, 2.0 * s1, mu, 3.0 * kg * s1, kg * s3, kg * mu, kg * mu,
             # stage 2's cone term: a1 Z^2 in B1, g K0 a1 Z^3 in B2, their slopes 2 a1 Z, 3 g K0 a1 Z^2
             s2c, kg * s2c, 2.0 * s2c, 3.0 * kg * s2c,
+            # A4's frustum term: r_beta1 - r_beta, Z1 - Z3 and r_beta1 + r_beta, each linear in u
+            k.rp - ar * k.lc, k.k - ar, k.lc * (1.0 - a3z), (1.0 - 1.0 / k.q) - a3z,
+            k.rp + ar * k.lc, k.k + ar, math.pi * k1, math.pi * k1 * kg,
         ))  # fmt: skip
-        # A4's frustum term: r_beta1 - r_beta, Z1 - Z3 and r_beta1 + r_beta, each linear in u
-        lc, rp = k.lc, k.rp
-        frustum = np.array((rp - ar * lc, k.k - ar, lc * (1.0 - a3z), (1.0 - 1.0 / k.q) - a3z,
-                            rp + ar * lc, k.k + ar, math.pi * k1, math.pi * k1 * kg))  # fmt: skip
-        return values, frustum

@@ -1,12 +1,13 @@
-"""The compiled solve at one beta (onboard.analysis.linear_kernel) against the exact face solver
+"""The solve at one beta (onboard.analysis.kernels) against the exact face solver
 (onboard.analysis.linsolve) on the same cut systems: where it answers (the unconstrained minimum
 inside the bounds, or projected for a search) it answers as solve_bounded does."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from onboard.analysis.linear_kernel import BOUND_MET, INSIDE, PROJECTED, linear_step
+from onboard.analysis.kernels import BOUND_MET, INSIDE, PROJECTED, layout_arrays, linear_step
 from onboard.analysis.linsolve import Tie, solve_bounded
 
 
@@ -28,7 +29,8 @@ def test_the_compiled_step_agrees_with_the_face_solver() -> None:
         hi = np.array([4.0, np.inf, 2.0][: idx4.size])
         ratio, offset = 0.8, 0.0
         exact = trial % 4 < 2
-        step = linear_step(g6, h6, yy, 0.0, idx4, n0, lo, hi, 1, ratio, offset, exact, True)
+        step = linear_step(g6, h6, yy, 0.0, layout_arrays(idx4, lo, hi), n0, 1, ratio, offset, exact,
+                           True)
         seen[step.status] += 1
         ref = solve_bounded(step.g, step.h, step.yy, lo, hi, (Tie(j=1, i=0, ratio=ratio),), exact)
         if step.status == INSIDE:
@@ -55,8 +57,8 @@ def test_a_given_rho_f_moves_to_the_right_hand_side() -> None:
     g6, h6, yy = _system(rng)
     rho_f = 0.7
     idx4 = np.array([1, 2], dtype=np.int64)  # sigma_c and X free, rho_f given
-    step = linear_step(g6, h6, yy, rho_f, idx4, 2, np.full(2, -np.inf), np.full(2, np.inf), -1,
-                       0.0, 0.0, True, False)
+    step = linear_step(g6, h6, yy, rho_f, layout_arrays(idx4, np.full(2, -np.inf), np.full(2, np.inf)),
+                       2, -1, 0.0, 0.0, True, False)
     assert step.status == INSIDE
     # the full 3-unknown least squares with x0 fixed at rho_f
     x12 = np.linalg.solve(g6[1:3, 1:3], h6[1:3] - rho_f * g6[1:3, 0])
@@ -64,3 +66,42 @@ def test_a_given_rho_f_moves_to_the_right_hand_side() -> None:
     x = np.array([rho_f, *x12])
     chi2 = yy - 2 * x @ h6[:3] + x @ g6[:3, :3] @ x
     assert abs(step.chi2 - chi2) <= 1e-8 * abs(chi2)
+
+
+def test_the_c_kernels_equal_their_numpy_form(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every kernel, built C and the numpy fallback, on the same inputs: a data set over all
+    stages (onboard.analysis.normal's Psi, sums and model) and the solves of the test above."""
+    from onboard.analysis import kernels
+    from onboard.analysis.normal import NormalSums
+    from onboard.physics import Probe
+    from onboard.physics.geometry import Constants
+
+    if not kernels.COMPILED:
+        pytest.skip("the package was built without the C kernels")
+    probe = Probe(8.0, 0.051, 30.0, 0.4, 0.3, 0.5)
+    rng = np.random.default_rng(7)
+    z = np.sort(rng.uniform(-0.002, probe.cone_length_m + probe.aftbody_length_m + 0.1, 400))
+    v, dvdt = rng.uniform(0.5, 12.0, z.size), rng.normal(0.0, 300.0, z.size)
+    w, y = rng.integers(1, 4, z.size).astype(float), rng.normal(0.0, 200.0, z.size)
+    x = np.array([1700.0, 2.0e4, 800.0])
+
+    def run() -> list[np.ndarray]:
+        sums = NormalSums(z, v, dvdt, w, y, probe, 9.81)
+        out = [sums._psi]
+        for beta in (0.004, 0.05, 0.4):
+            k = Constants.of(probe, beta)
+            out += [*sums.normal(k), sums.model(k, x)]
+        g6, h6, yy = _system(np.random.default_rng(8))
+        for exact in (True, False):
+            layout = kernels.layout_arrays(np.array([0, 2, 3]), np.array([-4.0, -4, -1]),
+                                           np.array([4.0, np.inf, 1]))
+            st = kernels.linear_step(g6, h6, yy, 0.0, layout, 2, 1, 0.8, 0.0, exact, True)
+            out += [np.array([st.status, st.yy, st.chi2]), st.g, st.h, st.x4, st.cov]
+        return out
+
+    compiled = run()
+    monkeypatch.setattr(kernels, "_LIB", None)
+    plain = run()
+    for c, p in zip(compiled, plain, strict=True):
+        np.testing.assert_allclose(c, p, rtol=1e-10, atol=1e-10 * max(1.0, float(np.nanmax(np.abs(p)))),
+                                   equal_nan=True)

@@ -1,0 +1,305 @@
+"""The inversion's inner loops (pure): the normal sums at one beta, the Psi columns, the model, and
+the linear solve at one beta.
+
+Each runs some forty times per fit on arrays of 23 x 6 or 4 x 4, where numpy's per-call cost is
+most of the time. They are compiled C (``_kernels.c``, built with the package; loaded with ctypes,
+no Python API) and, where the package was built without a compiler, the same computations in numpy
+below, a few times slower. tests/test_kernels.py holds the two equal. ``COMPILED`` says which runs.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import math
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+log = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+ROWS = 23  # columns of Psi
+_VERSION = 1  # soilprobe_kernels_version() of the C source this module expects
+
+#: LinearStep.status values
+INSIDE, PROJECTED, BOUND_MET, NOT_DEFINITE = 1, 2, 0, -1
+
+_P, _I = ctypes.c_void_p, ctypes.c_int64
+_D = ctypes.c_double
+
+
+def _load() -> ctypes.CDLL | None:
+    """The built C kernels beside this module, if present and of this module's version."""
+    for path in sorted(Path(__file__).parent.glob("_kernels*.so")) + sorted(
+            Path(__file__).parent.glob("_kernels*.pyd")):
+        try:
+            lib = ctypes.CDLL(str(path))
+        except OSError as exc:
+            log.warning("analysis kernels %s not loaded (%s): numpy instead", path.name, exc)
+            continue
+        if lib.soilprobe_kernels_version() != _VERSION:
+            log.warning("analysis kernels %s are of another version: numpy instead (reinstall)",
+                        path.name)
+            continue
+        lib.psi_columns.argtypes = [_P, _P, _P, _I, _D, _D, _D, _I, _I, _I, _P]
+        lib.psi_columns.restype = None
+        lib.normal_step.argtypes = [_P, _P, _P, _P, _I, _P, _P, _P, _P, _P, _I, _P, _P, _P]
+        lib.normal_step.restype = None
+        lib.model_accel.argtypes = [_P, _I, _P, _P, _I, _I, _P, _P, _I, _P, _P, _P]
+        lib.model_accel.restype = None
+        lib.linear_step.argtypes = [_P, _P, _D, _D, _P, _I, _I, _P, _P, _I, _D, _D, ctypes.c_int,
+                                    ctypes.c_int, _P, _P, _P, _P, _P]
+        lib.linear_step.restype = ctypes.c_int
+        return lib
+    return None
+
+
+_LIB = _load()
+COMPILED = _LIB is not None
+
+
+def _addr(a: NDArray[np.generic]) -> int:
+    """The address of a C-contiguous array's first element (through the buffer protocol, a third
+    of the cost of ``a.ctypes.data``; that one for a read-only array)."""
+    try:
+        return ctypes.addressof(ctypes.c_char.from_buffer(a))
+    except (TypeError, ValueError):
+        return int(a.ctypes.data)
+
+
+class Arrays:
+    """Arrays handed to the kernels many times (a data set's sums, a layout's bounds), made
+    C-contiguous with their addresses taken once: taking one costs about as much as a kernel."""
+
+    __slots__ = ("arrays", "addrs")
+
+    def __init__(self, *arrays: NDArray[np.generic]) -> None:
+        self.arrays = tuple(np.ascontiguousarray(a) for a in arrays)
+        self.addrs = tuple(_addr(a) for a in self.arrays)
+
+
+def psi_columns(z: FloatArray, v: FloatArray, a: FloatArray, lc: float, lp: float, c_aft: float,
+                stages: tuple[int, int, int]) -> FloatArray:
+    """Psi (n x 23): the beta-independent columns of [B | dB/dz] at depths ``z`` (m), speeds ``v``
+    (m/s) and the added-mass acceleration ``a`` (m/s^2), the stages starting at rows ``stages``
+    (1, 2, 3; onboard.analysis.normal); the aftbody's area 2 pi r min(u, Lp) is ``c_aft`` min(u, Lp)
+    where u = z - ``lc`` > 0."""
+    n = z.size
+    i1, i2, i3 = stages
+    psi = np.zeros((n, ROWS))
+    if _LIB is not None:
+        _LIB.psi_columns(_addr(z), _addr(v), _addr(a), n, lc, lp, c_aft, i1, i2, i3, _addr(psi))
+        return psi
+    v2 = v * v
+    s1, s2, s3 = slice(i1, i2), slice(i2, i3), slice(i3, None)
+    z1, zz1 = z[s1], z[s1] * z[s1]
+    psi[s1, 0] = 3.0 * zz1 * v2[s1] + zz1 * z1 * a[s1]  # F v^2 + V dv/dt per unit b1
+    psi[s1, 1] = zz1
+    psi[s1, 2] = zz1 * z1
+    psi[s1, 3] = 6.0 * z1 * v2[s1] + 3.0 * zz1 * a[s1]  # its d/dz
+    psi[s1, 4] = z1
+    u2 = z[s2] - lc
+    for k in range(3):
+        psi[s2, 5 + k] = u2**k * v2[s2]
+    for k in range(4):
+        psi[s2, 8 + k] = u2**k * a[s2]
+    psi[s2, 20] = z[s2] ** 2
+    psi[s2, 21] = z[s2] ** 3
+    psi[s2, 22] = z[s2]
+    psi[s3, 12] = v2[s3]
+    psi[s3, 13] = a[s3]
+    psi[s3, 14] = 1.0
+    psi[s3, 15] = z[s3]
+    u = z - lc
+    aft = c_aft * np.clip(u, 0.0, lp)
+    daft = np.where((u > 0.0) & (u < lp), c_aft, 0.0)
+    psi[:, 16] = aft
+    psi[:, 17] = z * aft
+    psi[:, 18] = daft
+    psi[:, 19] = z * daft
+    return psi
+
+
+def _m(cells: IntArray, values: FloatArray) -> FloatArray:
+    m = np.zeros((ROWS, 6))
+    m[cells[:, 0], cells[:, 1]] = values
+    return m
+
+
+def _frustum(fr: FloatArray, u: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """A4's frustum term f and its slope at u (fr: e0, e1, d0, d1, s0, s1, K pi, K pi g K0)."""
+    le, ld, side = fr[0] + fr[1] * u, fr[2] + fr[3] * u, fr[4] + fr[5] * u
+    root = np.sqrt(le * le + ld * ld)
+    return side * root, fr[5] * root + side * (fr[1] * le + fr[3] * ld) / root
+
+
+def sums_arrays(p: FloatArray, q: FloatArray, cells: IntArray, psi2_w: FloatArray, u2: FloatArray,
+                z2: FloatArray, w2: FloatArray, wy2: FloatArray) -> Arrays:
+    """A data set's inputs of :func:`normal_step`: P = Psi^T W Psi (23 x 23), q = Psi^T W y, the
+    cells of M (row, column pairs), and on the stage-2 rows Psi W, u = Z - Lc, Z, W and W y."""
+    return Arrays(p, q, cells, psi2_w, u2, z2, w2, wy2)
+
+
+def normal_step(sums: Arrays, coef: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """B^T W B (6 x 6) and B^T W y (6) of [B | dB/dz] at one beta: ``coef`` holds M's values at
+    the cells (one per cell), then the 8 constants (e0, e1, d0, d1, s0, s1, K pi, K pi g K0) of
+    A4's frustum term, whose three lines in u give its share on the stage-2 rows."""
+    p, q, cells, psi2_w, u2, z2, w2, wy2 = sums.arrays
+    nc = cells.shape[0]
+    if _LIB is not None:
+        a = sums.addrs
+        out = np.empty(42)
+        c, o = _addr(coef), _addr(out)
+        _LIB.normal_step(a[0], a[1], a[2], c, nc, a[3], a[4], a[5], a[6], a[7], u2.size, c + 8 * nc,
+                         o, o + 8 * 36)  # fmt: skip
+        return out[:36].reshape(6, 6), out[36:]
+    values, frustum = coef[:nc], coef[nc:]
+    m = _m(cells, values)
+    g6 = m.T @ p @ m
+    h6 = m.T @ q
+    if u2.size:
+        f, fp = _frustum(frustum, u2)
+        k, kg = frustum[6], frustum[7]
+        e = np.zeros((u2.size, 6))
+        e[:, 1], e[:, 2] = k * f, kg * z2 * f
+        e[:, 4], e[:, 5] = k * fp, kg * (z2 * fp + f)
+        cross = m.T @ (psi2_w.T @ e)
+        g6 += cross + cross.T + e.T @ (e * w2[:, None])
+        h6 += e.T @ wy2
+    return g6, h6
+
+
+def model_accel(psi: Arrays, i2: int, cells: IntArray, coef: FloatArray, x: FloatArray) -> FloatArray:
+    """B x (m/s^2 per unit probe mass) at every row from ``psi`` (Arrays of Psi, the stage-2 rows'
+    u and Z) and beta's ``coef`` (as for :func:`normal_step`), A4's frustum term added on the
+    stage-2 rows, which start at row ``i2``."""
+    ps, u2, z2 = psi.arrays
+    nc = cells.shape[0]
+    if _LIB is not None:
+        out = np.empty(ps.shape[0])
+        c = _addr(coef)
+        _LIB.model_accel(psi.addrs[0], ps.shape[0], _addr(cells), c, nc, i2, psi.addrs[1],
+                         psi.addrs[2], u2.size, c + 8 * nc, _addr(x), _addr(out))  # fmt: skip
+        return out
+    values, frustum = coef[:nc], coef[nc:]
+    out = ps @ (_m(cells, values)[:, :3] @ x)
+    if u2.size:
+        f, _ = _frustum(frustum, u2)
+        out[i2:i2 + u2.size] += frustum[6] * f * x[1] + frustum[7] * z2 * f * x[2]
+    return out
+
+
+class LinearStep(NamedTuple):
+    """What :func:`linear_step` found: ``status`` INSIDE (the unconstrained minimum is feasible:
+    ``x4``, ``chi2`` and, if asked, ``cov`` hold it), PROJECTED (not exact: the minimum moved onto
+    the bounds, an upper bound of chi2), BOUND_MET (the face solver must decide, on ``g``, ``h``,
+    ``yy``) or NOT_DEFINITE (the unshifted system is singular)."""
+
+    status: int
+    g: FloatArray  # the cut system (unknowns x unknowns) ...
+    h: FloatArray
+    yy: float  # ... and its constant (rho_f's share taken out where rho0 is given)
+    x4: FloatArray  # rho_f, sigma_c, X, shift
+    chi2: float
+    cov: FloatArray  # of (rho_f, sigma_c, X) per unit noise variance, 3 x 3
+
+
+def layout_arrays(idx4: IntArray, lo: FloatArray, hi: FloatArray) -> Arrays:
+    """A layout's inputs of :func:`linear_step`: the unknowns (indices into rho_f, sigma_c,
+    X = rho0 tan phi, the shift) and their bounds."""
+    return Arrays(np.asarray(idx4, dtype=np.int64), np.asarray(lo, dtype=np.float64),
+                  np.asarray(hi, dtype=np.float64))
+
+
+def linear_step(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, layout: Arrays, n0: int,
+                tie_j: int, ratio: float, offset: float, exact: bool, want_cov: bool) -> LinearStep:
+    """Solve chi2 = yy - 2 x.h + x.G.x at one beta for the ``layout``'s unknowns (the first ``n0``
+    of them the strength law's, any after them the contact shift) within its bounds and, if
+    ``tie_j`` >= 0, the tie x[tie_j] <= ``ratio`` rho_f + ``offset``; ``rho_f`` > 0 is a given
+    rho_f (rho0 known).
+
+    The strength law's system is cut from the 6 x 6 normal equations (rho_f's column moved to the
+    right-hand side where it is given); the contact-shift row comes from the unshifted, unbounded
+    solution x0 (the shift column is (dB/dz) x0); the result is solved by Cholesky."""
+    idx4, lo, hi = layout.arrays
+    n = idx4.size
+    if _LIB is not None:
+        buf = np.empty(n * n + n + 4 + 9 + 2)  # g, h, x4, cov, (yy, chi2)
+        b = _addr(buf)
+        status = _LIB.linear_step(_addr(g6), _addr(h6), yy, rho_f, layout.addrs[0], n, n0,
+                                  layout.addrs[1], layout.addrs[2], tie_j, ratio, offset, int(exact),
+                                  int(want_cov), b, b + 8 * n * n, b + 8 * (n * n + n),
+                                  b + 8 * (n * n + n + 4), b + 8 * (n * n + n + 13))  # fmt: skip
+        k = n * n + n
+        return LinearStep(int(status), buf[:n * n].reshape(n, n), buf[n * n:k], float(buf[k + 13]),
+                          buf[k:k + 4], float(buf[k + 14]), buf[k + 4:k + 13].reshape(3, 3))
+    return _linear_step_numpy(np.ascontiguousarray(g6), np.ascontiguousarray(h6), yy, rho_f, idx4,
+                              n0, lo, hi, tie_j, ratio, offset, exact, want_cov)
+
+
+def _linear_step_numpy(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, idx4: IntArray,
+                       n0: int, lo: FloatArray, hi: FloatArray, tie_j: int, ratio: float,
+                       offset: float, exact: bool, want_cov: bool) -> LinearStep:
+    hl = h6.copy()
+    if rho_f != 0.0:
+        yy = yy - 2.0 * rho_f * float(h6[0]) + rho_f * rho_f * float(g6[0, 0])
+        hl = h6 - rho_f * g6[:, 0]
+    n = idx4.size
+    law = idx4[:n0]
+    g = np.zeros((n, n))
+    h = np.zeros(n)
+    g[:n0, :n0] = g6[np.ix_(law, law)]
+    h[:n0] = hl[law]
+    x4 = np.zeros(4)
+    x4[0] = rho_f
+    nan_cov = np.full((3, 3), np.nan)
+    if n > n0:
+        xs = _chol_solve(g[:n0, :n0], h[:n0])
+        if xs is None:
+            return LinearStep(NOT_DEFINITE, g, h, yy, x4, math.nan, nan_cov)
+        x0 = np.zeros(3)
+        x0[0] = rho_f
+        x0[law] = xs
+        gu = g6[law, 3:] @ x0
+        g[:n0, n0] = g[n0, :n0] = -gu
+        g[n0, n0] = float(x0 @ g6[3:, 3:] @ x0)
+        h[n0] = -float(hl[3:] @ x0)
+    xu = _chol_solve(g, h)
+    if xu is None:
+        return LinearStep(BOUND_MET, g, h, yy, x4, math.nan, nan_cov)
+    inside = bool(np.all((lo <= xu) & (xu <= hi))) and not (
+        tie_j >= 0 and xu[tie_j] > ratio * xu[0] + offset)
+    if inside:
+        x4[idx4] = xu
+        cov = nan_cov
+        if want_cov:
+            inv = np.linalg.inv(g)
+            keep = [k for k in range(n) if idx4[k] < 3]
+            cov = np.zeros((3, 3))
+            cov[np.ix_(idx4[keep], idx4[keep])] = inv[np.ix_(keep, keep)]
+        return LinearStep(INSIDE, g, h, yy, x4, float(yy - xu @ h), cov)
+    if exact:
+        return LinearStep(BOUND_MET, g, h, yy, x4, math.nan, nan_cov)
+    xc = np.minimum(np.maximum(xu, lo), hi)
+    if tie_j >= 0:
+        xc[tie_j] = min(float(xc[tie_j]), ratio * float(xc[0]) + offset)
+    x4[idx4] = xc
+    return LinearStep(PROJECTED, g, h, yy, x4, float(yy - 2.0 * xc @ h + xc @ g @ xc), nan_cov)
+
+
+def _chol_solve(a: FloatArray, b: FloatArray) -> FloatArray | None:
+    """a x = b for a symmetric positive definite a; None if it is not (as the C kernel's test)."""
+    try:
+        low = np.linalg.cholesky(a)
+    except np.linalg.LinAlgError:
+        return None
+    if not bool(np.all(np.diag(low) ** 2 > 1e-14 * np.abs(np.diag(a)))):
+        return None
+    y = np.linalg.solve(low, b)
+    x: FloatArray = np.linalg.solve(low.T, y)
+    return x
