@@ -67,7 +67,7 @@ def _addr(a: NDArray[np.generic]) -> int:
     """The address of a C-contiguous array's first element (through the buffer protocol, a third
     of the cost of ``a.ctypes.data``; that one for a read-only array)."""
     try:
-        return ctypes.addressof(ctypes.c_char.from_buffer(a))
+        return ctypes.addressof(ctypes.c_char.from_buffer(a))  # type: ignore[arg-type]
     except (TypeError, ValueError):
         return int(a.ctypes.data)
 
