@@ -105,3 +105,21 @@ def test_the_c_kernels_equal_their_numpy_form(monkeypatch: pytest.MonkeyPatch) -
     for c, p in zip(compiled, plain, strict=True):
         np.testing.assert_allclose(c, p, rtol=1e-10, atol=1e-10 * max(1.0, float(np.nanmax(np.abs(p)))),
                                    equal_nan=True)
+
+
+def test_the_onset_costs_equal_their_numpy_form(monkeypatch: pytest.MonkeyPatch) -> None:
+    from onboard.analysis import kernels
+    from onboard.analysis.onset import free_costs, signed_costs
+
+    if not kernels.COMPILED:
+        pytest.skip("the package was built without the C kernels")
+    rng = np.random.default_rng(9)
+    t = np.arange(300) / 20000.0
+    tau = np.clip(t - 0.004, 0.0, None) / 0.015
+    y = 400.0 * tau**2 + 900.0 * tau**3 + rng.normal(0.0, 2.0, t.size)
+    trials = np.linspace(-0.001, 0.008, 41)
+    compiled = [f(t, y, 0.015)(trials) for f in (free_costs, signed_costs)]
+    monkeypatch.setattr(kernels, "_LIB", None)
+    plain = [f(t, y, 0.015)(trials) for f in (free_costs, signed_costs)]
+    for c, p in zip(compiled, plain, strict=True):
+        np.testing.assert_allclose(c, p, rtol=1e-9)

@@ -24,7 +24,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 ROWS = 23  # columns of Psi
-_VERSION = 1  # soilprobe_kernels_version() of the C source this module expects
+_VERSION = 2  # soilprobe_kernels_version() of the C source this module expects
 
 #: LinearStep.status values
 INSIDE, PROJECTED, BOUND_MET, NOT_DEFINITE = 1, 2, 0, -1
@@ -55,6 +55,8 @@ def _load() -> ctypes.CDLL | None:
         lib.linear_step.argtypes = [_P, _P, _D, _D, _P, _I, _I, _P, _P, _I, _D, _D, ctypes.c_int,
                                     ctypes.c_int, _P, _P, _P, _P, _P]
         lib.linear_step.restype = ctypes.c_int
+        lib.onset_costs.argtypes = [_P, _P, _I, _D, _P, _I, ctypes.c_int, _P]
+        lib.onset_costs.restype = None
         return lib
     return None
 
@@ -303,3 +305,19 @@ def _chol_solve(a: FloatArray, b: FloatArray) -> FloatArray | None:
     y = np.linalg.solve(low, b)
     x: FloatArray = np.linalg.solve(low.T, y)
     return x
+
+
+def onset_costs(tt: Arrays, scale: float, tcs: FloatArray, free_fit: bool) -> FloatArray | None:
+    """The onset fit's residual sum of squares (m/s^2)^2 for each trial contact ``tcs`` (s) on
+    the samples ``tt`` = Arrays(times s, readings m/s^2 less the level); ``free_fit``: alpha tau^2
+    + gamma tau^3 + delta tau^4 any sign, else alpha, gamma >= 0 (NNLS), tau = (t - t_c)+ / scale.
+    NaN for a trial whose free system is singular. None without the C kernels (the caller has
+    the numpy form: onboard.analysis.onset)."""
+    if _LIB is None:
+        return None
+    t, y = tt.arrays
+    tcs = np.ascontiguousarray(tcs, dtype=np.float64)
+    out = np.empty(tcs.size)
+    _LIB.onset_costs(tt.addrs[0], tt.addrs[1], t.size, scale, _addr(tcs), tcs.size, int(free_fit),
+                     _addr(out))
+    return out

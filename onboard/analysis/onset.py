@@ -3,8 +3,8 @@
 At cone entry the soil force grows as a polynomial in the time since contact tau = t - t_c: the fit
 a = alpha tau^2 + gamma tau^3 (+ delta tau^4) is linear once t_c is fixed, so the onset is a 1-D search
 over t_c of the least-squares cost. The cost is evaluated for a whole grid of trial contacts at once
-(the normal equations of every trial stacked), and the search zooms in by grids: at a few dozen
-samples per fit numpy's per-call overhead is most of the cost, so a grid costs about one trial.
+(the normal equations of every trial stacked; compiled C in onboard.analysis.kernels, numpy here
+without it), and the search zooms in by grids.
 """
 
 from __future__ import annotations
@@ -14,6 +14,8 @@ from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
+
+from onboard.analysis.kernels import Arrays, onset_costs
 
 FloatArray = NDArray[np.float64]
 Cost = Callable[[FloatArray], FloatArray]
@@ -41,7 +43,12 @@ def _residual_cost(basis: FloatArray, coef: FloatArray, yy: FloatArray) -> Float
 def free_costs(tt: FloatArray, yy: FloatArray, scale: float) -> Cost:
     """The cost of the free fit (alpha, gamma, delta any sign) for each trial contact."""
 
+    compiled = Arrays(tt, yy)
+
     def cost(tcs: FloatArray) -> FloatArray:
+        fast = onset_costs(compiled, scale, tcs, free_fit=True)
+        if fast is not None and bool(np.isfinite(fast).all()):
+            return fast
         basis = _tau_powers(tt, tcs, scale, (2, 3, 4))
         gram = np.einsum("mni,mnj->mij", basis, basis)
         rhs = np.einsum("mni,n->mi", basis, yy)
@@ -59,7 +66,12 @@ def signed_costs(tt: FloatArray, yy: FloatArray, scale: float) -> Cost:
     two-column NNLS optimum is the unconstrained one where that is feasible, else the better of the
     two single columns (each clipped at zero)."""
 
+    compiled = Arrays(tt, yy)
+
     def cost(tcs: FloatArray) -> FloatArray:
+        fast = onset_costs(compiled, scale, tcs, free_fit=False)
+        if fast is not None:
+            return fast
         basis = _tau_powers(tt, tcs, scale, (2, 3))
         g = np.einsum("mni,mnj->mij", basis, basis)
         r = np.einsum("mni,n->mi", basis, yy)
