@@ -163,8 +163,9 @@ MISFIT_CONFIDENCE = 0.4
 #: With this many spikes or fewer, a two-layer ground is tried before grains.
 FEW_SPIKES = 2
 #: A pulse whose impulse would take a grain larger than this (or twice the probe's diameter) is
-#: not a grain contact: the accepted gravels stop at 30 mm.
-MAX_GRAIN_M = 0.1
+#: not a grain contact: five times the accepted gravels' largest grain (30 mm), as near the stop a
+#: grain's quasi-static push adds to its momentum (the project's own generator reads 124 mm there).
+MAX_GRAIN_M = 0.15
 #: The laws whose fits of the whole trace (grains and all) decide the class.
 SMOOTH_LAWS = (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE)
 
