@@ -247,63 +247,96 @@ def linear_step(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, layout:
 def _linear_step_numpy(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, idx4: IntArray,
                        n0: int, lo: FloatArray, hi: FloatArray, tie_j: int, ratio: float,
                        offset: float, exact: bool, want_cov: bool) -> LinearStep:
-    hl = h6.copy()
+    """:func:`linear_step` without the C kernels, in plain Python floats (at 1-4 unknowns numpy's
+    per-call cost would be most of the time)."""
+    gl: list[list[float]] = g6.tolist()
+    hl: list[float] = h6.tolist()
     if rho_f != 0.0:
-        yy = yy - 2.0 * rho_f * float(h6[0]) + rho_f * rho_f * float(g6[0, 0])
-        hl = h6 - rho_f * g6[:, 0]
-    n = idx4.size
-    law = idx4[:n0]
-    g = np.zeros((n, n))
-    h = np.zeros(n)
-    g[:n0, :n0] = g6[np.ix_(law, law)]
-    h[:n0] = hl[law]
-    x4 = np.zeros(4)
-    x4[0] = rho_f
+        yy = yy - 2.0 * rho_f * hl[0] + rho_f * rho_f * gl[0][0]
+        hl = [hl[r] - rho_f * gl[r][0] for r in range(6)]
+    idx = idx4.tolist()
+    n = len(idx)
+    g = [[gl[r][c] for c in idx[:n0]] + [0.0] * (n - n0) for r in idx[:n0]]
+    h = [hl[r] for r in idx[:n0]] + [0.0] * (n - n0)
+    x4 = [rho_f, 0.0, 0.0, 0.0]
     nan_cov = np.full((3, 3), np.nan)
+
+    def result(status: int, chi2: float, cov: FloatArray = nan_cov) -> LinearStep:
+        gg = np.array(g) if g else np.zeros((0, 0))
+        return LinearStep(status, gg.reshape(n, n), np.array(h), yy, np.array(x4), chi2, cov)
+
     if n > n0:
-        xs = _chol_solve(g[:n0, :n0], h[:n0])
-        if xs is None:
-            return LinearStep(NOT_DEFINITE, g, h, yy, x4, math.nan, nan_cov)
-        x0 = np.zeros(3)
-        x0[0] = rho_f
-        x0[law] = xs
-        gu = g6[law, 3:] @ x0
-        g[:n0, n0] = g[n0, :n0] = -gu
-        g[n0, n0] = float(x0 @ g6[3:, 3:] @ x0)
-        h[n0] = -float(hl[3:] @ x0)
-    xu = _chol_solve(g, h)
-    if xu is None:
-        return LinearStep(BOUND_MET, g, h, yy, x4, math.nan, nan_cov)
-    inside = bool(np.all((lo <= xu) & (xu <= hi))) and not (
+        low0 = _cholesky([row[:n0] for row in g])
+        if low0 is None:
+            g.append([0.0] * n)
+            return result(NOT_DEFINITE, math.nan)
+        xs = _back(low0, h[:n0])
+        x0 = [rho_f, 0.0, 0.0]
+        for a, r in enumerate(idx[:n0]):
+            x0[r] = xs[a]
+        gu = [sum(gl[r][3 + c] * x0[c] for c in range(3)) for r in idx[:n0]]
+        guu = sum(x0[c] * gl[3 + c][3 + d] * x0[d] for c in range(3) for d in range(3))
+        for a in range(n0):
+            g[a][n0] = -gu[a]
+        g.append([-v for v in gu] + [guu])
+        h[n0] = -sum(hl[3 + c] * x0[c] for c in range(3))
+    low = _cholesky(g)
+    if low is None:
+        return result(BOUND_MET, math.nan)
+    xu = _back(low, h)
+    lol, hil = lo.tolist(), hi.tolist()
+    inside = all(lol[a] <= xu[a] <= hil[a] for a in range(n)) and not (
         tie_j >= 0 and xu[tie_j] > ratio * xu[0] + offset)
     if inside:
-        x4[idx4] = xu
+        for a, r in enumerate(idx):
+            x4[r] = xu[a]
         cov = nan_cov
         if want_cov:
-            inv = np.linalg.inv(g)
-            keep = [k for k in range(n) if idx4[k] < 3]
             cov = np.zeros((3, 3))
-            cov[np.ix_(idx4[keep], idx4[keep])] = inv[np.ix_(keep, keep)]
-        return LinearStep(INSIDE, g, h, yy, x4, float(yy - xu @ h), cov)
+            for b in range(n):
+                col = _back(low, [1.0 if a == b else 0.0 for a in range(n)])
+                for a in range(n):
+                    if idx[a] < 3 and idx[b] < 3:
+                        cov[idx[a], idx[b]] = col[a]
+        return result(INSIDE, yy - sum(xu[a] * h[a] for a in range(n)), cov)
     if exact:
-        return LinearStep(BOUND_MET, g, h, yy, x4, math.nan, nan_cov)
-    xc = np.minimum(np.maximum(xu, lo), hi)
+        return result(BOUND_MET, math.nan)
+    xc = [min(max(xu[a], lol[a]), hil[a]) for a in range(n)]
     if tie_j >= 0:
-        xc[tie_j] = min(float(xc[tie_j]), ratio * float(xc[0]) + offset)
-    x4[idx4] = xc
-    return LinearStep(PROJECTED, g, h, yy, x4, float(yy - 2.0 * xc @ h + xc @ g @ xc), nan_cov)
+        xc[tie_j] = min(xc[tie_j], ratio * xc[0] + offset)
+    for a, r in enumerate(idx):
+        x4[r] = xc[a]
+    chi2 = yy - 2.0 * sum(xc[a] * h[a] for a in range(n)) + sum(
+        xc[a] * g[a][b] * xc[b] for a in range(n) for b in range(n))
+    return result(PROJECTED, chi2)
 
 
-def _chol_solve(a: FloatArray, b: FloatArray) -> FloatArray | None:
-    """a x = b for a symmetric positive definite a; None if it is not (as the C kernel's test)."""
-    try:
-        low = np.linalg.cholesky(a)
-    except np.linalg.LinAlgError:
-        return None
-    if not bool(np.all(np.diag(low) ** 2 > 1e-14 * np.abs(np.diag(a)))):
-        return None
-    y = np.linalg.solve(low, b)
-    x: FloatArray = np.linalg.solve(low.T, y)
+def _cholesky(a: list[list[float]]) -> list[list[float]] | None:
+    """The lower Cholesky factor of a small symmetric a, None if it is not positive definite (the
+    C kernel's test)."""
+    n = len(a)
+    low = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            acc = a[i][j] - sum(low[i][k] * low[j][k] for k in range(j))
+            if i == j:
+                if not acc > 1e-14 * abs(a[i][i]):
+                    return None
+                low[i][i] = math.sqrt(acc)
+            else:
+                low[i][j] = acc / low[j][j]
+    return low
+
+
+def _back(low: list[list[float]], b: list[float]) -> list[float]:
+    """x from low low^T x = b."""
+    n = len(b)
+    y = [0.0] * n
+    for i in range(n):
+        y[i] = (b[i] - sum(low[i][k] * y[k] for k in range(i))) / low[i][i]
+    x = [0.0] * n
+    for i in range(n - 1, -1, -1):
+        x[i] = (y[i] - sum(low[k][i] * x[k] for k in range(i + 1, n))) / low[i][i]
     return x
 
 
