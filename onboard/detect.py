@@ -19,6 +19,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from onboard.bounds import check
+from onboard.detect_levels import median as _median
+from onboard.detect_levels import split_noise as _split_noise
+from onboard.detect_levels import window_stats
 from onboard.impact import Flag, Impact
 from onboard.units import G0_MPS2
 
@@ -51,8 +54,11 @@ class ImpactDetector:
     stays fixed whatever the stream does.
     """
 
-    def __init__(self, config: DetectorConfig, first_impact_id: int = 1) -> None:
+    def __init__(self, config: DetectorConfig, first_impact_id: int = 1, bulk: bool = True) -> None:
         self.config = config
+        # bulk: whole level windows of a quiet block are taken at once (the same figures);
+        # False keeps to the window-by-window path, the reference the tests compare it with
+        self.bulk = bulk
         self._next_id = first_impact_id
         self._blocks: deque[tuple[FloatArray, FloatArray]] = deque()
         self._armed_at: float | None = None  # trigger time (s) of the impact being collected
@@ -117,35 +123,13 @@ class ImpactDetector:
         cfg = self.config
         g = cfg.gravity_mps2
         if self._armed_at is None:
-            # The level is computed at fixed sample counts of the stream (every half window), and
-            # a trigger is searched against the level in force at each sample: how the stream was
-            # cut into blocks cannot change what is detected.
-            if not math.isfinite(self._rate_hz):
-                self._append(t[start:], a[start:])
-                return t.size
-            stop = t.size if self._to_level <= 0 else min(t.size, start + self._to_level)
-            if math.isfinite(self._level):
-                above = np.flatnonzero(a[start:stop] > self._level + self._trigger_mps2())
-                if above.size:
-                    i = start + int(above[0])
-                    self._append(t[start:i], a[start:i])
-                    self._trim(float(t[i]) - cfg.pre_s)
-                    self._armed_at = float(t[i])
-                    self._rest_since = None
-                    self._to_level -= i - start
-                    return i
-            self._append(t[start:stop], a[start:stop])
-            self._to_level -= stop - start
-            if self._to_level <= 0:
-                window = self._level_sample()
-                if self._slow_onset(window):
-                    self._to_level = self._level_window()
-                    return stop
-                self._update_level(window)
-                self._to_level = self._level_window()
-            # only the tail can be history of a later trigger (pre_s) or of the level (20 ms)
-            self._trim(float(t[stop - 1]) - max(cfg.pre_s, 0.025))
-            return stop
+            # at a window's start with a level (so a rate, the window's length) known
+            if self.bulk and math.isfinite(self._level) and self._to_level == self._level_window() \
+                    and t.size - start >= BULK_MIN_WINDOWS * self._to_level:
+                start = self._quiet_windows(t, a, start, self._to_level)
+                if start == t.size:
+                    return start
+            return self._scan_quiet(t, a, start, out)
         # collecting: look for a run of rest samples lasting rest_window_s
         seg_t, seg_a = t[start:], a[start:]
         tol_sample, tol_mean = self._rest_tolerances()
@@ -185,6 +169,71 @@ class ImpactDetector:
             return start + end
         self._append(seg_t, seg_a)
         return t.size
+
+    def _scan_quiet(self, t: FloatArray, a: FloatArray, start: int, out: list[Impact]) -> int:
+        """:meth:`_scan` while no impact is armed, up to the next level window's end."""
+        cfg = self.config
+        # The level is computed at fixed sample counts of the stream (every half window), and
+        # a trigger is searched against the level in force at each sample: how the stream was
+        # cut into blocks cannot change what is detected.
+        if not math.isfinite(self._rate_hz):
+            self._append(t[start:], a[start:])
+            return t.size
+        stop = t.size if self._to_level <= 0 else min(t.size, start + self._to_level)
+        if math.isfinite(self._level):
+            above = np.flatnonzero(a[start:stop] > self._level + self._trigger_mps2())
+            if above.size:
+                i = start + int(above[0])
+                self._append(t[start:i], a[start:i])
+                self._trim(float(t[i]) - cfg.pre_s)
+                self._armed_at = float(t[i])
+                self._rest_since = None
+                self._to_level -= i - start
+                return i
+        self._append(t[start:stop], a[start:stop])
+        self._to_level -= stop - start
+        if self._to_level <= 0:
+            window = self._level_sample()
+            if self._slow_onset(window):
+                self._to_level = self._level_window()
+                return stop
+            self._update_level(window)
+            self._to_level = self._level_window()
+            self._trim_quiet()
+        return stop
+
+    def _quiet_windows(self, t: FloatArray, a: FloatArray, start: int, w: int) -> int:
+        """What :meth:`_scan_quiet` does window by window for the whole level windows (``w``
+        samples) of t[start:], which starts one, with their figures taken at once; up to the
+        first window where something happens (a trigger, a slow onset), left to
+        :meth:`_scan_quiet`. Returns where to resume."""
+        cfg = self.config
+        n = (t.size - start) // w
+        peaks, levels, noises = window_stats(a[start:start + n * w], w)
+        slow = cfg.slow_trigger_g * G0_MPS2 if cfg.slow_trigger_g > 0 else math.inf
+        done = 0
+        for peak, new, noise in zip(peaks, levels, noises, strict=True):
+            # the same float expressions as _scan_quiet, _slow_onset and _update_level
+            trigger = self._trigger_mps2()
+            rise = max(slow, 6.0 * self._noise)
+            if peak > self._level + trigger or new > min([self._level, *self._recent_levels]) + rise:
+                break  # a trigger or a slow onset: _scan_quiet arms it
+            if new <= self._level + 0.25 * trigger:
+                self._recent_levels.append(self._level)
+                self._level, self._noise = new, noise
+            done += 1
+        if done == 0:
+            return start
+        end = start + done * w
+        # of these windows only the tail _trim_quiet keeps is history
+        first = start
+        if end - start >= 3 * w:
+            cut = min(float(t[end - 3 * w]) - cfg.pre_s, float(t[end - 1]) - max(cfg.pre_s, 0.025))
+            first += int(np.searchsorted(t[start:end], cut))
+        self._append(t[first:end], a[first:end])
+        self._trim_quiet()
+        self._to_level = w
+        return end
 
     def _slow_onset(self, window: tuple[FloatArray, float] | None) -> bool:
         """Arm on a slow onset: the last level window's median (``window``: its samples and their
@@ -309,6 +358,21 @@ class ImpactDetector:
             self._level = new
             self._noise = _split_noise(x)
 
+    def _trim_quiet(self) -> None:
+        """Drop the history that no later trigger, slow onset or level can need: what is older than
+        pre_s before the last three level windows (a slow onset arms no earlier) and older than
+        the last max(pre_s, 25 ms). Whole blocks are kept, so what remains never depends on how
+        the stream was cut into blocks."""
+        want = 3 * self._level_window()
+        have = 0
+        for bt, _ba in reversed(self._blocks):
+            have += bt.size
+            if have >= want:
+                pre = self.config.pre_s
+                last = float(self._blocks[-1][0][-1])
+                self._trim(min(float(bt[have - want]) - pre, last - max(pre, 0.025)))
+                return
+
     def _trim(self, t_keep_from: float) -> None:
         while self._blocks and self._blocks[0][0][-1] < t_keep_from:
             self._blocks.popleft()
@@ -352,22 +416,8 @@ class ImpactDetector:
 WATER_REST_WINDOW_S = 0.2
 #: A slow onset is measured from the lowest level of this many windows (~100 ms) before it.
 SLOW_BASE_WINDOWS = 5
-
-
-def _median(x: FloatArray) -> float:
-    """The middle order statistic (the upper of the two for an even size): a robust level at a
-    fraction of np.median's cost, which the stream pays every 20 ms of samples."""
-    k = x.size // 2
-    return float(np.partition(x, k)[k])
-
-
-def _split_noise(x: FloatArray) -> float:
-    """Robust noise rms of a quiet window (m/s^2): the smaller of its two halves' median absolute
-    deviations, so a release (a step from +g to 0) inside the window does not pass for noise."""
-    if x.size < 8:
-        return 0.0
-    h = x.size // 2
-    return 1.4826 * min(_median(np.abs(p - _median(p))) for p in (x[:h], x[h:]))
+#: Whole level windows a quiet block must hold to take their figures at once (fewer: one by one).
+BULK_MIN_WINDOWS = 2
 
 
 def count_missing(t_s: FloatArray) -> int:

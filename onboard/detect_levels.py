@@ -1,0 +1,56 @@
+"""The quiet-level statistics of the impact detector (onboard.detect), one window at a time or for
+many whole windows at once (pure: arrays in, numbers out).
+
+The detector stops every level window (~20 ms) of a quiet stream for the window's median (the
+level) and its split noise. In a long block of quiet stream, :func:`window_stats` gives the same
+figures for all its whole windows with a handful of array operations instead of five per window:
+each figure is an order statistic (a value of the window, not an average), so the bulk and the
+per-window forms agree exactly, bit for bit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+#: The split noise's scale: the rms of white Gaussian noise per unit of median absolute deviation.
+MAD_TO_RMS = 1.4826
+
+
+def median(x: FloatArray) -> float:
+    """The middle order statistic (the upper of the two for an even size): a robust level at a
+    fraction of np.median's cost, which the stream pays every 20 ms of samples."""
+    k = x.size // 2
+    return float(np.partition(x, k)[k])
+
+
+def split_noise(x: FloatArray) -> float:
+    """Robust noise rms of a quiet window (m/s^2): the smaller of its two halves' median absolute
+    deviations, so a release (a step from +g to 0) inside the window does not pass for noise."""
+    if x.size < 8:
+        return 0.0
+    h = x.size // 2
+    return MAD_TO_RMS * min(median(np.abs(p - median(p))) for p in (x[:h], x[h:]))
+
+
+def _row_medians(x: FloatArray) -> FloatArray:
+    """:func:`median` of every row of ``x``."""
+    k = x.shape[1] // 2
+    return np.partition(x, k, axis=1)[:, k]
+
+
+def _row_mads(x: FloatArray) -> FloatArray:
+    """The median absolute deviation (from the row's :func:`median`) of every row of ``x``."""
+    return _row_medians(np.abs(x - _row_medians(x)[:, None]))
+
+
+def window_stats(x: FloatArray, window: int) -> tuple[list[float], list[float], list[float]]:
+    """For each whole ``window`` of ``x`` (``x.size`` a multiple of it, ``window`` >= 8): its
+    maximum, its :func:`median` and its :func:`split_noise`, as floats equal to the per-window
+    ones."""
+    rows = x.reshape(-1, window)
+    h = window // 2
+    noise = MAD_TO_RMS * np.minimum(_row_mads(rows[:, :h]), _row_mads(rows[:, h:]))
+    return rows.max(axis=1).tolist(), _row_medians(rows).tolist(), noise.tolist()
