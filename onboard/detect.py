@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.bounds import check
+from onboard.detect_config import WATER_REST_WINDOW_S as WATER_REST_WINDOW_S
+from onboard.detect_config import DetectorConfig as DetectorConfig
+from onboard.detect_levels import count_missing as count_missing
 from onboard.detect_levels import median as _median
 from onboard.detect_levels import split_noise as _split_noise
 from onboard.detect_levels import window_stats
@@ -26,25 +27,6 @@ from onboard.impact import Flag, Impact
 from onboard.units import G0_MPS2
 
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True, slots=True)
-class DetectorConfig:
-    """Trigger and windows. Times in s, thresholds in g (9.80665 m/s^2), gravity in m/s^2."""
-
-    gravity_mps2: float = 9.81
-    trigger_g: float = 3.0  # above a hanging / resting / steady-descent level (about +g)
-    free_fall_trigger_g: float = 0.5  # above a free-fall level (about 0): only contact makes force
-    pre_s: float = 0.08
-    rest_window_s: float = 0.03
-    rest_tol_g: float = 0.25
-    max_impact_s: float = 3.0
-    slow_trigger_g: float = 1.0  # a whole level window this far above the level (0: off)
-
-    def __post_init__(self) -> None:
-        for name in ("gravity_mps2", "trigger_g", "free_fall_trigger_g", "pre_s", "rest_window_s",
-                     "rest_tol_g", "max_impact_s", "slow_trigger_g"):
-            check(name, getattr(self, name))  # the physical bounds of onboard.bounds
 
 
 class ImpactDetector:
@@ -129,7 +111,7 @@ class ImpactDetector:
                 start = self._quiet_windows(t, a, start, self._to_level)
                 if start == t.size:
                     return start
-            return self._scan_quiet(t, a, start, out)
+            return self._scan_quiet(t, a, start)
         # collecting: look for a run of rest samples lasting rest_window_s
         seg_t, seg_a = t[start:], a[start:]
         tol_sample, tol_mean = self._rest_tolerances()
@@ -170,7 +152,7 @@ class ImpactDetector:
         self._append(seg_t, seg_a)
         return t.size
 
-    def _scan_quiet(self, t: FloatArray, a: FloatArray, start: int, out: list[Impact]) -> int:
+    def _scan_quiet(self, t: FloatArray, a: FloatArray, start: int) -> int:
         """:meth:`_scan` while no impact is armed, up to the next level window's end."""
         cfg = self.config
         # The level is computed at fixed sample counts of the stream (every half window), and
@@ -411,23 +393,10 @@ class ImpactDetector:
         return imp
 
 
-#: The rest that closes an impact under water (s): it alone gives the bias (the descent before
-#: contact need not read exactly +1 g), past its first 20 ms (the rebound's last swing).
-WATER_REST_WINDOW_S = 0.2
 #: A slow onset is measured from the lowest level of this many windows (~100 ms) before it.
 SLOW_BASE_WINDOWS = 5
 #: Whole level windows a quiet block must hold to take their figures at once (fewer: one by one).
 BULK_MIN_WINDOWS = 2
-
-
-def count_missing(t_s: FloatArray) -> int:
-    """Samples missing in time gaps longer than 1.5 sample periods (median period)."""
-    if t_s.size < 3:
-        return 0
-    dt = np.diff(t_s)
-    period = float(np.median(dt))
-    gaps = dt[dt > 1.5 * period]
-    return int(np.sum(np.rint(gaps / period) - 1))
 
 
 def detect_impacts(t_s: FloatArray, accel_mps2: FloatArray, config: DetectorConfig,

@@ -1,5 +1,5 @@
 """The quiet-level statistics of the impact detector (onboard.detect), one window at a time or for
-many whole windows at once (pure: arrays in, numbers out).
+many whole windows at once, and the samples a time base misses (pure: arrays in, numbers out).
 
 The detector stops every level window (~20 ms) of a quiet stream for the window's median (the
 level) and its split noise. In a long block of quiet stream, :func:`window_stats` gives the same
@@ -54,3 +54,13 @@ def window_stats(x: FloatArray, window: int) -> tuple[list[float], list[float], 
     h = window // 2
     noise = MAD_TO_RMS * np.minimum(_row_mads(rows[:, :h]), _row_mads(rows[:, h:]))
     return rows.max(axis=1).tolist(), _row_medians(rows).tolist(), noise.tolist()
+
+
+def count_missing(t_s: FloatArray) -> int:
+    """Samples missing in time gaps longer than 1.5 sample periods (median period)."""
+    if t_s.size < 3:
+        return 0
+    dt = np.diff(t_s)
+    period = float(np.median(dt))
+    gaps = dt[dt > 1.5 * period]
+    return int(np.sum(np.rint(gaps / period) - 1))
