@@ -39,6 +39,28 @@ class SampleBatch:
         return self.t_first_us * 1e-6 + np.arange(self.counts.size) / self.rate_hz
 
 
+_new = object.__new__
+_SET = tuple(getattr(SampleBatch, name).__set__ for name in SampleBatch.__slots__)
+
+
+def new_batch(t_first_us: int, seq: int, rate_hz: float, scale_mps2: float, counts: NDArray[np.int16],
+              recv_time_s: float, system_id: int, sensor_id: int) -> SampleBatch:
+    """``SampleBatch(...)`` with every field given, at half the cost: the stream makes one per
+    received frame, and the frozen dataclass's ``__init__`` goes through ``object.__setattr__``
+    for each field where this sets the slots directly (tests/test_service_ingest.py: equal)."""
+    b = _new(SampleBatch)
+    s0, s1, s2, s3, s4, s5, s6, s7 = _SET
+    s0(b, t_first_us)
+    s1(b, seq)
+    s2(b, rate_hz)
+    s3(b, scale_mps2)
+    s4(b, counts)
+    s5(b, recv_time_s)
+    s6(b, system_id)
+    s7(b, sensor_id)
+    return b
+
+
 def batches_to_arrays(
     batches: Sequence[SampleBatch],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

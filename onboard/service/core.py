@@ -13,8 +13,9 @@ Actions out (onboard.service.actions), collected by :meth:`ServiceCore.actions`:
 and where, analysis jobs, log lines. No sockets, threads or clocks here: the codecs turn bytes
 into messages and back, and the signing timestamp's wall clock is injected. The core decides the
 ingest routing, the probe identity, parameters, commands, the signing policy, status and
-figures; its parts: onboard.service.requests (the ground station's requests), .jobs (analysis
-jobs and their results), .signing (the codecs' signing policy), .identity (who the probe is).
+figures; its parts: onboard.service.probe_link (the probe link's datagrams, the hot path),
+.requests (the ground station's requests), .jobs (analysis jobs and their results), .signing
+(the codecs' signing policy), .identity (who the probe is).
 """
 
 from __future__ import annotations
@@ -26,21 +27,20 @@ from functools import partial
 from typing import Any
 
 from onboard.errors import SoilprobeError
-from onboard.link.codec import BatchFields
-from onboard.link.control import COMPID_BOARD, heartbeat_msg
+from onboard.link.control import heartbeat_msg
 from onboard.link.dialect import soilprobe as dialect
 from onboard.link.messages import statustext_msgs
 from onboard.link.transport import Addr
-from onboard.samples import SampleBatch
 from onboard.service.actions import Action, Link, Log, Send, StartJob
 from onboard.service.config import ServiceConfig
-from onboard.service.identity import ProbeIdentity, Sender
+from onboard.service.identity import ProbeIdentity
 from onboard.service.jobs import Jobs
 from onboard.service.params import ParamTable
+from onboard.service.probe_link import ProbeLink
 from onboard.service.requests import Requests
 from onboard.service.service_params import ServiceParams
 from onboard.service.signing import make_codecs
-from onboard.service.status import RateLimiter, ServiceStats, system_status
+from onboard.service.status import ServiceStats, system_status
 from onboard.service.stream import SampleStream
 from onboard.service.worker import Job, JobResult
 
@@ -72,6 +72,7 @@ class ServiceCore:
                                    cfg.sensor_ranges)
         self.stats = ServiceStats()
         self.requests = Requests(self)
+        self.probe_link = ProbeLink(self)
         self.jobs = Jobs(self)
         self.board_addr: Addr | None = None
         self.last_report: Any | None = None
@@ -80,59 +81,17 @@ class ServiceCore:
         self.jobs_out = 0  # started, last result not yet in
         self._out: list[Action] = []
         self._t_start = t0_s
-        self._last_probe_s: float | None = None
+        self.last_probe_s: float | None = None
         self._next_heartbeat = t0_s
         self._next_figures = t0_s + 1.0
         self._samples_at_figures = 0
-        self._candidate_text = RateLimiter(cfg.identity.warn_period_s)
         self._texts: list[tuple[str, str]] = []  # (severity, text) waiting for the first heartbeat
 
     # -- events ----------------------------------------------------------------------------------
 
     def probe_datagrams(self, items: Sequence[tuple[bytes, Addr]], now: float) -> None:
-        """Datagrams received on the probe link (all at ``now``). The hot path: tens of thousands
-        of sample batches a second come this way, so what it looks up is hoisted out of the loop
-        and the probe's own batches go straight to the stream."""
-        if self.shared:
-            for data, addr in items:
-                self._shared_datagram(data, addr, now)
-            self.stats.datagrams_probe += len(items)
-            return
-        fast, decode = self.probe_codec.decode_batch, self.probe_codec.decode
-        on_frame, on_batch = self.stream.on_frame, self.stream.on_batch
-        probe = self.identity.probe
-        p_sys, p_comp = probe if probe is not None else (-1, -1)
-        board: Addr | None = None
-        for data, addr in items:
-            try:
-                f = fast(data)
-                if f is not None:  # one valid batch frame, read in bulk
-                    if f[0] == p_sys and f[1] == p_comp:
-                        board = addr
-                        on_frame(f, now)
-                    else:
-                        self._other_frame(f, addr, now)
-                        probe = self.identity.probe
-                        p_sys, p_comp = probe if probe is not None else (-1, -1)
-                    continue
-                for msg in decode(data):
-                    if type(msg) is _BATCH_MSG:
-                        h = msg._header
-                        if h.srcSystem == p_sys and h.srcComponent == p_comp:
-                            board = addr
-                            on_batch(msg, now)
-                        else:
-                            self._other_batch(msg, addr, now)
-                            probe = self.identity.probe
-                            p_sys, p_comp = probe if probe is not None else (-1, -1)
-                    else:
-                        self._probe_msg(msg, addr, now)
-            except Exception as exc:  # logged and counted in _failed
-                self._failed(f"datagram from {addr[0]}:{addr[1]}", exc)
-        self.stats.datagrams_probe += len(items)
-        if board is not None:
-            self.board_addr = board
-            self._last_probe_s = now
+        """Datagrams received on the probe link (all at ``now``): onboard.service.probe_link."""
+        self.probe_link.datagrams(items, now)
 
     def gcs_datagrams(self, items: Sequence[tuple[bytes, Addr]], now: float) -> None:
         """Datagrams received on the GCS link (a link of its own)."""
@@ -141,8 +100,8 @@ class ServiceCore:
             try:
                 for msg in self.gcs_codec.decode(data):
                     self.requests.on_msg(msg, addr, now)
-            except Exception as exc:  # logged and counted in _failed
-                self._failed(f"datagram from {addr[0]}:{addr[1]}", exc)
+            except Exception as exc:  # logged and counted in failed
+                self.failed(f"datagram from {addr[0]}:{addr[1]}", exc)
             self.requests.count_refused(now)
 
     def tick(self, now: float) -> None:
@@ -203,9 +162,9 @@ class ServiceCore:
 
     def status(self, now: float) -> int:
         """The heartbeat's MAV_STATE now (see onboard.service.status)."""
-        heard = self._last_probe_s is not None
+        heard = self.last_probe_s is not None
         return system_status(
-            probe_heard=heard, since_probe_s=now - self._last_probe_s if heard else 0.0,  # type: ignore[operator]
+            probe_heard=heard, since_probe_s=now - self.last_probe_s if heard else 0.0,  # type: ignore[operator]
             since_start_s=now - self._t_start, silent_s=self.cfg.probe_silent_s,
             recording_failed=self.recording_failed,
             busy=self.stream.collecting or self.busy)  # fmt: skip
@@ -276,82 +235,6 @@ class ServiceCore:
         self.stream.restart()
         self.board_addr = None
 
-    # -- the probe link --------------------------------------------------------------------------
-
-    def _other_batch(self, msg: Any, addr: Addr, now: float) -> None:
-        """A batch from a sender that is not the probe (or before the probe is known)."""
-        checked = self.stream.check_batch(msg, now)  # an invalid frame never counts for a sender
-        if checked is not None:
-            h = msg._header
-            self._offer((h.srcSystem, h.srcComponent), checked, addr, now)
-
-    def _other_frame(self, f: BatchFields, addr: Addr, now: float) -> None:
-        """:meth:`_other_batch` for a batch frame read in bulk."""
-        checked = self.stream.check_frame(f, now)
-        if checked is not None:
-            self._offer((f[0], f[1]), checked, addr, now)
-
-    def _offer(self, sender: Sender, checked: tuple[SampleBatch, bool], addr: Addr, now: float) -> None:
-        offer = self.identity.offer(sender, *checked)
-        for reason, n in offer.dropped:
-            self.stream.drop(reason, n)
-        if offer.confirmed:
-            self.board_addr, self._last_probe_s = addr, now
-            self.stream.push(offer.release)
-            self.stream.release_ranges(sender)
-            self.text("info", f"probe: sys {sender[0]} comp {sender[1]} "
-                              f"({len(offer.release)} batches in a row)")
-        elif offer.second and self._candidate_text.allow(now):  # one STATUSTEXT frame (<= 50)
-            self.text("warning", f"2nd probe candidate sys {sender[0]} comp {sender[1]}: ignored")
-
-    def _is_board(self, sender: Sender) -> bool:
-        """The probe's frames; while it is not known, a board's (component 158 unless configured)."""
-        probe = self.identity.probe
-        if probe is not None:
-            return sender == probe
-        c = self.identity.config
-        return (c.system_id is None or sender[0] == c.system_id) and sender[1] == (
-            c.component_id or COMPID_BOARD)  # fmt: skip
-
-    def _probe_msg(self, msg: Any, addr: Addr, now: float) -> None:
-        """A message on the probe link other than a sample batch."""
-        sender = (msg.get_srcSystem(), msg.get_srcComponent())
-        from_board = self._is_board(sender)
-        if from_board:
-            self.board_addr, self._last_probe_s = addr, now
-        kind = msg.get_type()
-        if kind == "HIGHRES_IMU":
-            self.stats.highres_imu += 1
-            # a sample source only from a configured (system, component); IMU id: IMU_INST
-            if sender == self.identity.config.fixed and self.cfg.source != "batch":
-                self.stream.on_imu(msg, now)
-            elif from_board and self.identity.probe is not None:
-                self.stream.drop("not_batch")
-            else:
-                self.stats.highres_imu_ignored += 1
-        elif kind == "COMMAND_ACK" and not self.shared:
-            self.requests.forward_ack(msg)
-
-    def _shared_datagram(self, data: bytes, addr: Addr, now: float) -> None:
-        """One socket for both links: the probe's frames and sample messages are probe traffic,
-        everything else is the GCS's."""
-        try:
-            for msg in self.probe_codec.decode(data):
-                sender = (msg.get_srcSystem(), msg.get_srcComponent())
-                if type(msg) is _BATCH_MSG:
-                    if sender == self.identity.probe:
-                        self.board_addr, self._last_probe_s = addr, now
-                        self.stream.on_batch(msg, now)
-                    else:
-                        self._other_batch(msg, addr, now)
-                elif msg.get_type() == "HIGHRES_IMU" or self._is_board(sender):
-                    self._probe_msg(msg, addr, now)
-                else:
-                    self.requests.on_msg(msg, addr, now)
-            self.requests.count_refused(now)
-        except Exception as exc:  # logged and counted in _failed
-            self._failed(f"datagram from {addr[0]}:{addr[1]}", exc)
-
     # -- periodic --------------------------------------------------------------------------------
 
     def _heartbeat(self, now: float) -> None:
@@ -390,9 +273,10 @@ class ServiceCore:
         try:
             fn()
         except Exception as exc:  # the one place (with the datagram loops) that logs and goes on
-            self._failed(what, exc)
+            self.failed(what, exc)
 
-    def _failed(self, what: str, exc: Exception) -> None:
+    def failed(self, what: str, exc: Exception) -> None:
+        """Log an error of ``what`` (a SoilprobeError as a warning) and count it."""
         self.stats.dispatch_errors += 1
         if isinstance(exc, SoilprobeError):
             self.log(logging.WARNING, f"{what}: {exc}")

@@ -150,6 +150,43 @@ class Ingest:
             out += self._skip_gap()
         return out
 
+    def push_many(self, batches: list[SampleBatch]) -> list[SampleBatch]:
+        """:meth:`push` of each batch in turn (none with TIME_RESYNC); the batches released. Runs
+        of usual batches (next in line, nothing held, the last one's rate and accepted scale,
+        starting where it ended) are taken with the state in locals: a loop iteration of the
+        service brings hundreds of them."""
+        out: list[SampleBatch] = []
+        i, n = 0, len(batches)
+        seen_at, st = self._seen_at, self.stats
+        while i < n:
+            j = i
+            if not self._pending:
+                exp, end_us, rate, scale = self._expected, self._end_us, self._rate_hz, self._ok_scale
+                seen, samples = self._seen, 0
+                while j < n:
+                    b = batches[j]
+                    seq = b.seq % SEQ_MOD
+                    if seq != exp or b.t_first_us != end_us or b.rate_hz != rate or b.scale_mps2 != scale:
+                        break
+                    exp = (seq + 1) % SEQ_MOD
+                    seen += 1
+                    seen_at[seq] = seen
+                    k = b.counts.size
+                    end_us = b.t_first_us + k * 1e6 / rate
+                    samples += k
+                    j += 1
+                if j > i:  # what push's usual-batch branch does, once for the run
+                    self._late_run = self._back_run = 0
+                    self._expected, self._end_us, self._seen = exp, end_us, seen
+                    st.batches += j - i
+                    st.samples += samples
+                    out += batches[i:j]
+            if j < n:
+                out += self.push(batches[j])
+                j += 1
+            i = j
+        return out
+
     def poll(self, now_s: float) -> list[SampleBatch]:
         """Release what waits behind a gap held longer than ``max_hold_s`` (receiver clock)."""
         out: list[SampleBatch] = []

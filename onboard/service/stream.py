@@ -25,7 +25,7 @@ from onboard.link.codec import BatchFields
 from onboard.link.dialect import soilprobe as dialect
 from onboard.link.imu import HighresImuAssembler
 from onboard.link.messages import msg_to_batch
-from onboard.samples import SampleBatch, batches_to_arrays
+from onboard.samples import SampleBatch, batches_to_arrays, new_batch
 from onboard.service.ingest import Ingest, IngestConfig
 from onboard.service.params import Settings
 from onboard.service.ranges import RangeMerger, RangeSnapshot
@@ -105,8 +105,28 @@ class SampleStream:
         if ingest is None:
             self._drop("other_sensor")
             return
-        batch = SampleBatch(f[4], f[7], f[5], f[6], f[8], now, f[0], f[2])
+        batch = new_batch(f[4], f[7], f[5], f[6], f[8], now, f[0], f[2])
         self._pending += ingest.push(batch, resync=bool(f[3] & _TIME_RESYNC))
+
+    def on_frames(self, fs: list[BatchFields], now: float) -> None:
+        """:meth:`on_frame` of each frame in turn: the first range's frames without TIME_RESYNC
+        (all of them, as a rule) go to its ingest together."""
+        if self.source != "batch":
+            for f in fs:
+                self.on_frame(f, now)
+            return
+        sensor = self.sensor_id
+        run: list[SampleBatch] = []
+        for f in fs:
+            if f[2] == sensor and not f[3] & _TIME_RESYNC:
+                run.append(new_batch(f[4], f[7], f[5], f[6], f[8], now, f[0], sensor))
+                continue
+            if run:
+                self._pending += self.ingest.push_many(run)
+                run = []
+            self.on_frame(f, now)
+        if run:
+            self._pending += self.ingest.push_many(run)
 
     def check_batch(self, msg: Any, now: float) -> tuple[SampleBatch, bool] | None:
         """A SOILPROBE_SAMPLE_BATCH from a sender that is not (yet) the probe: the batch and its
@@ -140,7 +160,7 @@ class SampleStream:
         if f[2] != self.sensor_id and not other_range:
             self._drop("other_sensor")
             return None
-        batch = SampleBatch(f[4], f[7], f[5], f[6], f[8], now, f[0], f[2])
+        batch = new_batch(f[4], f[7], f[5], f[6], f[8], now, f[0], f[2])
         checked = self._plausible(batch, bool(f[3] & _TIME_RESYNC))
         if other_range:
             if checked is not None:
