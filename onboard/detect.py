@@ -105,10 +105,8 @@ class ImpactDetector:
         cfg = self.config
         g = cfg.gravity_mps2
         if self._armed_at is None:
-            # at a window's start with a level (so a rate, the window's length) known
-            if self.bulk and math.isfinite(self._level) and self._to_level == self._level_window() \
-                    and t.size - start >= BULK_MIN_WINDOWS * self._to_level:
-                start = self._quiet_windows(t, a, start, self._to_level)
+            if self.bulk and math.isfinite(self._level):  # a level, so a rate, is known
+                start = self._quiet_windows(t, a, start)
                 if start == t.size:
                     return start
             return self._scan_quiet(t, a, start)
@@ -184,14 +182,21 @@ class ImpactDetector:
             self._trim_quiet()
         return stop
 
-    def _quiet_windows(self, t: FloatArray, a: FloatArray, start: int, w: int) -> int:
-        """What :meth:`_scan_quiet` does window by window for the whole level windows (``w``
-        samples) of t[start:], which starts one, with their figures taken at once; up to the
-        first window where something happens (a trigger, a slow onset), left to
+    def _quiet_windows(self, t: FloatArray, a: FloatArray, start: int) -> int:
+        """What :meth:`_scan_quiet` does window by window, for the level windows that end in
+        t[start:] (the first one begun in the history), with their figures taken at once; up to
+        the first window where something happens (a trigger, a slow onset), left to
         :meth:`_scan_quiet`. Returns where to resume."""
         cfg = self.config
-        n = (t.size - start) // w
-        peaks, levels, noises = window_stats(a[start:start + n * w], w)
+        w = self._level_window()
+        head = w - self._to_level  # the current window's samples in the history
+        n = (t.size - start + head) // w
+        if n < BULK_MIN_WINDOWS:
+            return start
+        x = a[start:start + n * w - head]
+        if head:  # tested against this same level already: no trigger among them
+            x = np.concatenate([self._last_a(head), x])
+        peaks, levels, noises = window_stats(x, w)
         slow = cfg.slow_trigger_g * G0_MPS2 if cfg.slow_trigger_g > 0 else math.inf
         done = 0
         for peak, new, noise in zip(peaks, levels, noises, strict=True):
@@ -206,8 +211,8 @@ class ImpactDetector:
             done += 1
         if done == 0:
             return start
-        end = start + done * w
-        # of these windows only the tail _trim_quiet keeps is history
+        end = start + done * w - head
+        # of these samples only the tail _trim_quiet keeps is history
         first = start
         if end - start >= 3 * w:
             cut = min(float(t[end - 3 * w]) - cfg.pre_s, float(t[end - 1]) - max(cfg.pre_s, 0.025))
@@ -313,7 +318,11 @@ class ImpactDetector:
         """The last ~20 ms of the stream and their median (None before any sample)."""
         if not self._blocks:
             return None
-        want = self._level_window()
+        x = self._last_a(self._level_window())
+        return x, _median(x)
+
+    def _last_a(self, want: int) -> FloatArray:
+        """The last ``want`` values in the history (fewer if it holds fewer)."""
         tail: list[FloatArray] = []
         have = 0
         for _bt, ba in reversed(self._blocks):
@@ -321,8 +330,7 @@ class ImpactDetector:
             have += ba.size
             if have >= want:
                 break
-        x = np.concatenate(tail[::-1])[-want:]
-        return x, _median(x)
+        return np.concatenate(tail[::-1])[-want:]
 
     def _update_level(self, window: tuple[FloatArray, float] | None = None) -> None:
         """Track the quiet level: the median of the last ~20 ms (robust to spikes), and its noise
@@ -396,7 +404,7 @@ class ImpactDetector:
 #: A slow onset is measured from the lowest level of this many windows (~100 ms) before it.
 SLOW_BASE_WINDOWS = 5
 #: Whole level windows a quiet block must hold to take their figures at once (fewer: one by one).
-BULK_MIN_WINDOWS = 2
+BULK_MIN_WINDOWS = 1
 
 
 def detect_impacts(t_s: FloatArray, accel_mps2: FloatArray, config: DetectorConfig,

@@ -137,10 +137,11 @@ def test_bulk_finds_what_the_window_by_window_path_finds(
     # and the slow onset in mud
     assert len(ref) == (7 if stream == "air" else 2)
     assert all(imp.i_contact == round(DetectorConfig().pre_s * imp.sample_rate_hz) for imp in ref)
-    big = max(j - i for i, j in cuts)
-    # blocks of two level windows or more went the bulk way, most of the quiet stream at once
+    # the level windows went the bulk way, most of the quiet stream's when the blocks are long
     w = 400 if stream == "air" else 40
-    assert (sum(calls) > 0) == (big >= 2 * w)
+    assert sum(calls) > 0
+    if min((j - i for i, j in cuts[:-1]), default=t.size) >= 4096:
+        assert sum(calls) * w > 0.5 * t.size
 
 
 def test_window_stats_equal_the_per_window_figures() -> None:
