@@ -164,3 +164,47 @@ def test_udp_sample_batches_exact(udp_pair: tuple[UdpTransport, UdpTransport]) -
     assert [b.seq for b in got] == list(range(200))
     assert all(np.array_equal(a.counts, b.counts) for a, b in zip(sent, got, strict=True))
     assert rx.stats["lost_frames"] == 0 and rx.stats["bad_crc"] == 0
+
+
+def test_udp_recv_many_is_recv_one_by_one(udp_pair: tuple[UdpTransport, UdpTransport]) -> None:
+    """recv_many gives what recv(0.0) would, in order, with the senders, without waiting."""
+    import time
+
+    server, client = udp_pair
+    other = UdpTransport(bind=LOOP, remote=server.local_addr)
+    try:
+        assert server.recv(0.01) is None  # a timeout set: recv_many must not wait with it
+        t0 = time.perf_counter()
+        assert server.recv_many(10) == []
+        assert time.perf_counter() - t0 < 0.005
+        for i in range(5):
+            (client if i % 2 == 0 else other).send(bytes([i]))
+        time.sleep(0.05)
+        first = server.recv_many(3)
+        assert first == [(b"\x00", client.local_addr), (b"\x01", other.local_addr),
+                         (b"\x02", client.local_addr)]
+        assert server.recv_many(10) == [(b"\x03", other.local_addr), (b"\x04", client.local_addr)]
+        assert server.recv_many(10) == []
+        assert server.stats["received"] == 5 and server.peers == {client.local_addr, other.local_addr}
+        assert server.last_peer == client.local_addr
+        client.send(b"one")
+        assert server.recv(2.0) == (b"one", client.local_addr)  # recv still waits as asked
+    finally:
+        other.close()
+    server.close()
+    with pytest.raises(LinkError):
+        server.recv_many(1)
+
+
+def test_memory_recv_many() -> None:
+    bus = MemoryBus()
+    a, b = bus.endpoint("a"), bus.endpoint("b")
+    assert b.recv_many(4) == []
+    for i in range(6):
+        a.send(bytes([i]))
+    assert b.recv_many(4) == [(bytes([i]), a.addr) for i in range(4)]
+    assert b.recv_many(4) == [(bytes([i]), a.addr) for i in (4, 5)]
+    assert b.stats["received"] == 6 and b.pending() == 0
+    b.close()
+    with pytest.raises(LinkError):
+        b.recv_many(1)

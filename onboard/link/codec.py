@@ -67,6 +67,10 @@ _V1_OVERHEAD = dialect.HEADER_LEN_V1 + 2
 _BATCH = dialect.MAVLink_soilprobe_sample_batch_message
 _BATCH_ID = dialect.MAVLINK_MSG_ID_SOILPROBE_SAMPLE_BATCH
 _BATCH_HEAD = struct.Struct("<QffHHHH")
+#: The v2 header (magic, len, incompat, compat, seq, sysid, compid, msgid as 16 + 8 bits) and then
+#: _BATCH_HEAD: what decode_batch reads before the samples.
+_FRAME_HEAD = struct.Struct("<BBBBBBBHB" + _BATCH_HEAD.format[1:])
+_INF = math.inf
 _BATCH_MAX = _BATCH.unpacker.size  # 254
 _BATCH_COUNT = 115
 _BATCH_CRC_EXTRA = bytes([_BATCH.crc_extra])
@@ -276,20 +280,20 @@ class MavCodec:
         tests/test_link_batch_decode.py checks the two paths agree.
         """
         n = len(data)
-        if n < _V2_OVERHEAD + 24 or data[0] != _V2 or data[2] != 0:
+        if n < _V2_OVERHEAD + 24:
             return None
-        plen = data[1]
-        if n != plen + _V2_OVERHEAD or plen > _BATCH_MAX:
-            return None
-        if data[7] | data[8] << 8 | data[9] << 16 != _BATCH_ID:
+        # the header and the payload's head in one call (the samples follow)
+        (magic, plen, incompat, _compat, fseq, sysid, compid, id_lo, id_hi, t_us, rate, scale, seq,
+         sensor, flags, count) = _FRAME_HEAD.unpack_from(data)  # fmt: skip
+        if (magic != _V2 or incompat != 0 or n != plen + _V2_OVERHEAD or plen > _BATCH_MAX
+                or id_lo | id_hi << 16 != _BATCH_ID):  # fmt: skip
             return None
         end = _HDR + plen
         mv = memoryview(data)
         if crc16.mcrf4xx(_BATCH_CRC_EXTRA, crc16.mcrf4xx(mv[1:end])) != data[end] | data[end + 1] << 8:
             return None
-        t_us, rate, scale, seq, sensor, flags, count = _BATCH_HEAD.unpack_from(data, _HDR)
-        if not (1 <= count <= _BATCH_COUNT and rate > 0 and math.isfinite(rate) and scale != 0
-                and math.isfinite(scale)):  # fmt: skip
+        # finite rate > 0, finite non-zero scale (comparisons with NaN are false)
+        if not (1 <= count <= _BATCH_COUNT and 0.0 < rate < _INF and -_INF < scale < _INF and scale != 0):
             return None
         signing = self.mav.signing
         if signing.secret_key is not None:  # unsigned: as pymavlink's decode with our policy
@@ -300,14 +304,13 @@ class MavCodec:
         stats = self.stats
         stats["datagrams"] += 1
         stats["frames_in"] += 1
-        sysid, compid = data[5], data[6]
         key = (sysid, compid)
         last = self._last_seq.get(key)
         if last is not None:
-            gap = (data[4] - last - 1) % 256
+            gap = (fseq - last - 1) % 256
             if gap < 128:
                 stats["lost_frames"] += gap
-        self._last_seq[key] = data[4]
+        self._last_seq[key] = fseq
         if 24 + 2 * count <= plen:
             samples = np.frombuffer(data, _INT16_LE, count, _HDR + 24)
         else:  # MAVLink 2 cut the payload's trailing zero bytes: put them back

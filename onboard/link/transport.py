@@ -30,6 +30,10 @@ class Transport(Protocol):
 
     def recv(self, timeout_s: float) -> tuple[bytes, Addr] | None: ...
 
+    def recv_many(self, max_n: int) -> list[tuple[bytes, Addr]]:
+        """Up to ``max_n`` datagrams that wait, without waiting: ``recv(0.0)`` until None."""
+        ...
+
     def close(self) -> None: ...
 
 
@@ -138,6 +142,33 @@ class UdpTransport:
             self._remember(peer)
         return data, peer
 
+    def recv_many(self, max_n: int) -> list[tuple[bytes, Addr]]:
+        """Up to ``max_n`` datagrams that wait, without waiting, as :meth:`recv` (0.0) would
+        return them one by one; one call for a loop iteration's datagrams, not one each."""
+        if self._timeout_s != 0.0:  # as recv: settimeout only on a change
+            if self._closed:
+                raise LinkError("recv on a closed UDP transport")
+            self._sock.settimeout(0.0)
+            self._timeout_s = 0.0
+        out: list[tuple[bytes, Addr]] = []
+        recvfrom, append = self._sock.recvfrom, out.append
+        peer = self.last_peer
+        try:
+            while len(out) < max_n:
+                data, raw_addr = recvfrom(_MAX_DATAGRAM)
+                if peer is None or raw_addr != peer:
+                    peer = (str(raw_addr[0]), int(raw_addr[1]))
+                    self._remember(peer)
+                append((data, peer))
+        except (TimeoutError, BlockingIOError):
+            pass
+        except OSError as exc:
+            if self._closed:
+                raise LinkError("recv on a closed UDP transport") from exc
+            _log_error(self.stats, "recv_errors", "UDP receive", exc)
+        self.stats["received"] += len(out)
+        return out
+
     def _remember(self, addr: Addr) -> None:
         self.last_peer = addr
         if addr in self.peers:
@@ -241,6 +272,16 @@ class MemoryTransport:
             item = self._queue.popleft()
         self.stats["received"] += 1
         return item
+
+    def recv_many(self, max_n: int) -> list[tuple[bytes, Addr]]:
+        """Up to ``max_n`` datagrams that wait, without waiting (as :meth:`recv` (0.0) one by one)."""
+        with self._cond:
+            if self._closed:
+                raise LinkError(f"recv on closed memory endpoint {self.addr}")
+            q = self._queue
+            out = [q.popleft() for _ in range(min(max_n, len(q)))]
+        self.stats["received"] += len(out)
+        return out
 
     def pending(self) -> int:
         """Datagrams waiting in this endpoint's queue."""

@@ -97,8 +97,8 @@ class ServiceLoop:
                 got += gcs
         if not got and idle_wait_s > 0:
             item = links.probe.recv(idle_wait_s)
-            if item is not None:
-                core.probe_datagrams((item,), self.clock())
+            if item is not None:  # with what came right after it: one step for the burst
+                core.probe_datagrams([item, *self._drain(links.probe)], self.clock())
         now = self.clock()
         for res in self.worker.results():
             core.job_finished(res, now)
@@ -107,14 +107,7 @@ class ServiceLoop:
 
     @staticmethod
     def _drain(transport: Transport) -> list[tuple[bytes, Addr]]:
-        recv = transport.recv
-        out: list[tuple[bytes, Addr]] = []
-        while len(out) < _MAX_DRAIN:
-            item = recv(0.0)
-            if item is None:
-                break
-            out.append(item)
-        return out
+        return transport.recv_many(_MAX_DRAIN)
 
     def _act(self) -> None:
         """Carry out the core's actions, in order (a refused job makes more); a failed send is
