@@ -17,7 +17,7 @@ import logging
 import math
 import struct
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -279,43 +279,70 @@ class MavCodec:
         :meth:`decode`, so damaged and refused frames are counted in one place.
         tests/test_link_batch_decode.py checks the two paths agree.
         """
-        n = len(data)
-        if n < _V2_OVERHEAD + 24:
+        if len(data) < _V2_OVERHEAD + 24:
             return None
-        # the header and the payload's head in one call (the samples follow)
-        (magic, plen, incompat, _compat, fseq, sysid, compid, id_lo, id_hi, t_us, rate, scale, seq,
-         sensor, flags, count) = _FRAME_HEAD.unpack_from(data)  # fmt: skip
-        if (magic != _V2 or incompat != 0 or n != plen + _V2_OVERHEAD or plen > _BATCH_MAX
-                or id_lo | id_hi << 16 != _BATCH_ID):  # fmt: skip
-            return None
-        end = _HDR + plen
-        mv = memoryview(data)
-        if crc16.mcrf4xx(_BATCH_CRC_EXTRA, crc16.mcrf4xx(mv[1:end])) != data[end] | data[end + 1] << 8:
-            return None
-        # finite rate > 0, finite non-zero scale (comparisons with NaN are false)
-        if not (1 <= count <= _BATCH_COUNT and 0.0 < rate < _INF and -_INF < scale < _INF and scale != 0):
-            return None
+        fs, _ = self.decode_batches(((data, None),), 0, data[5], data[6])
+        return fs[0] if fs else None
+
+    def decode_batches(self, items: Sequence[tuple[bytes, Any]], start: int, sysid: int, compid: int
+                       ) -> tuple[list[BatchFields], int]:
+        """:meth:`decode_batch` of the datagrams of items[start:] (datagram, sender) while each is
+        a frame it takes from (``sysid``, ``compid``): their fields, and the index of the first
+        datagram that is not (left unread, for decode_batch or decode). The counters and the
+        sequence gaps are those of reading them one by one; what is looked up for each frame is
+        looked up once for the run."""
         signing = self.mav.signing
-        if signing.secret_key is not None:  # unsigned: as pymavlink's decode with our policy
-            if not self._unsigned_batches:
-                return None
-            self.stats["unsigned_accepted"] += 1
-            signing.unsigned_count += 1
-        stats = self.stats
-        stats["datagrams"] += 1
-        stats["frames_in"] += 1
+        signed = signing.secret_key is not None  # unsigned: as pymavlink's decode with our policy
+        if signed and not self._unsigned_batches:
+            return [], start
+        out: list[BatchFields] = []
+        append, crc, unpack = out.append, crc16.mcrf4xx, _FRAME_HEAD.unpack_from
         key = (sysid, compid)
         last = self._last_seq.get(key)
-        if last is not None:
-            gap = (fseq - last - 1) % 256
-            if gap < 128:
-                stats["lost_frames"] += gap
-        self._last_seq[key] = fseq
-        if 24 + 2 * count <= plen:
-            samples = np.frombuffer(data, _INT16_LE, count, _HDR + 24)
-        else:  # MAVLink 2 cut the payload's trailing zero bytes: put them back
-            samples = np.frombuffer(bytes(mv[_HDR + 24 : end]) + bytes(24 + 2 * count - plen), _INT16_LE)
-        return (sysid, compid, sensor, flags, t_us, rate, scale, seq, samples)
+        lost = 0
+        i, n = start, len(items)
+        while i < n:
+            data = items[i][0]
+            size = len(data)
+            if size < _V2_OVERHEAD + 24:
+                break
+            # the header and the payload's head in one call (the samples follow)
+            (magic, plen, incompat, _compat, fseq, fsys, fcomp, id_lo, id_hi, t_us, rate, scale, seq,
+             sensor, flags, count) = unpack(data)  # fmt: skip
+            if (magic != _V2 or incompat != 0 or size != plen + _V2_OVERHEAD or plen > _BATCH_MAX
+                    or id_lo | id_hi << 16 != _BATCH_ID or fsys != sysid or fcomp != compid):  # fmt: skip
+                break
+            end = _HDR + plen
+            mv = memoryview(data)
+            if crc(_BATCH_CRC_EXTRA, crc(mv[1:end])) != data[end] | data[end + 1] << 8:
+                break
+            # finite rate > 0, finite non-zero scale (comparisons with NaN are false)
+            if not (1 <= count <= _BATCH_COUNT and 0.0 < rate < _INF and -_INF < scale < _INF
+                    and scale != 0):  # fmt: skip
+                break
+            if last is not None:
+                gap = (fseq - last - 1) % 256
+                if gap < 128:  # a larger one is more likely a restart or reordering
+                    lost += gap
+            last = fseq
+            if 24 + 2 * count <= plen:
+                samples = np.frombuffer(data, _INT16_LE, count, _HDR + 24)
+            else:  # MAVLink 2 cut the payload's trailing zero bytes: put them back
+                samples = np.frombuffer(bytes(mv[_HDR + 24 : end]) + bytes(24 + 2 * count - plen),
+                                        _INT16_LE)  # fmt: skip
+            append((sysid, compid, sensor, flags, t_us, rate, scale, seq, samples))
+            i += 1
+        k = i - start
+        if k and last is not None:  # (last: the run's last frame's)
+            stats = self.stats
+            if signed:
+                stats["unsigned_accepted"] += k
+                signing.unsigned_count += k
+            stats["datagrams"] += k
+            stats["frames_in"] += k
+            stats["lost_frames"] += lost
+            self._last_seq[key] = last
+        return out, i
 
     def _frame(self, frame: bytearray) -> Any | None:
         """One whole frame through pymavlink's decode: the message, or None (counted)."""

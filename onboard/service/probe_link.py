@@ -3,9 +3,10 @@ stream, other senders' batches to the identity (onboard.service.identity), the b
 messages (HIGHRES_IMU, COMMAND_ACK), and with one socket for both links the GCS's messages to
 the requests.
 
-The hot path of the service: tens of thousands of sample batches a second come this way. What it
-looks up is hoisted out of the loop, and the probe's frames in a row go to the stream together
-(onboard.service.stream.SampleStream.on_frames), in their order among the other datagrams.
+The hot path of the service: tens of thousands of sample batches a second come this way. The
+probe's batch frames in a row are read together (MavCodec.decode_batches) and go to the stream
+together (onboard.service.stream.SampleStream.on_frames), in their order among the other
+datagrams.
 """
 
 from __future__ import annotations
@@ -42,23 +43,34 @@ class ProbeLink:
                 self._shared_datagram(data, addr, now)
             core.stats.datagrams_probe += len(items)
             return
-        fast, decode = core.probe_codec.decode_batch, core.probe_codec.decode
+        codec = core.probe_codec
+        many, fast, decode = codec.decode_batches, codec.decode_batch, codec.decode
         on_frames, on_batch = core.stream.on_frames, core.stream.on_batch
         probe = core.identity.probe
         p_sys, p_comp = probe if probe is not None else (-1, -1)
         board: Addr | None = None
-        run: list[BatchFields] = []  # the probe's frames since the last other datagram
-        for data, addr in items:
+        i, n = 0, len(items)
+        while i < n:
+            if probe is not None:  # the probe's batch frames from here on, read together
+                try:
+                    fs, j = many(items, i, p_sys, p_comp)
+                except Exception as exc:  # logged and counted in failed
+                    core.failed(f"datagram from {items[i][1][0]}:{items[i][1][1]}", exc)
+                    i += 1
+                    continue
+                if fs:
+                    board, i = items[j - 1][1], j
+                    try:
+                        on_frames(fs, now)
+                    except Exception as exc:  # logged and counted in failed
+                        core.failed("probe batch frames", exc)
+                    if i == n:
+                        break
+            data, addr = items[i]  # not one of the probe's batch frames
+            i += 1
             try:
                 f = fast(data)
-                if f is not None and f[0] == p_sys and f[1] == p_comp:  # one valid batch frame
-                    board = addr
-                    run.append(f)
-                    continue
-                if run:  # the probe's frames before this datagram go first
-                    run, ready = [], run
-                    on_frames(ready, now)
-                if f is not None:
+                if f is not None:  # one valid batch frame from another sender
                     self._other_frame(f, addr, now)
                     probe = core.identity.probe
                     p_sys, p_comp = probe if probe is not None else (-1, -1)
@@ -77,11 +89,6 @@ class ProbeLink:
                         self._probe_msg(msg, addr, now)
             except Exception as exc:  # logged and counted in failed
                 core.failed(f"datagram from {addr[0]}:{addr[1]}", exc)
-        if run:
-            try:
-                on_frames(run, now)
-            except Exception as exc:  # logged and counted in failed
-                core.failed("probe batch frames", exc)
         core.stats.datagrams_probe += len(items)
         if board is not None:
             core.board_addr = board
