@@ -52,7 +52,10 @@ def window_stats(x: FloatArray, window: int) -> tuple[list[float], list[float], 
     ones."""
     rows = x.reshape(-1, window)
     h = window // 2
-    noise = MAD_TO_RMS * np.minimum(_row_mads(rows[:, :h]), _row_mads(rows[:, h:]))
+    if window % 2 == 0:  # the halves of equal size: all of them as the rows of one array
+        noise = MAD_TO_RMS * _row_mads(x.reshape(-1, h)).reshape(-1, 2).min(axis=1)
+    else:
+        noise = MAD_TO_RMS * np.minimum(_row_mads(rows[:, :h]), _row_mads(rows[:, h:]))
     return rows.max(axis=1).tolist(), _row_medians(rows).tolist(), noise.tolist()
 
 

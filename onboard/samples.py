@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -61,6 +62,14 @@ def new_batch(t_first_us: int, seq: int, rate_hz: float, scale_mps2: float, coun
     return b
 
 
+@lru_cache(maxsize=16)
+def _offsets_s(n: int, rate_hz: float) -> NDArray[np.float64]:
+    """``np.arange(n) / rate_hz``: the same for every batch of a stream (read only)."""
+    out = np.arange(n) / rate_hz
+    out.flags.writeable = False
+    return out
+
+
 def batches_to_arrays(
     batches: Sequence[SampleBatch],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -78,7 +87,7 @@ def batches_to_arrays(
     if counts.size == n0 * len(batches) and all(
         b.counts.size == n0 and b.rate_hz == rate0 and b.scale_mps2 == scale0 for b in batches
     ):  # the usual run: full batches of one rate and scale
-        t = (first_s[:, None] + np.arange(n0) / rate0).ravel()
+        t = (first_s[:, None] + _offsets_s(n0, rate0)).ravel()
         return t, counts * scale0
     sizes = np.array([b.counts.size for b in batches])
     rate = np.array([b.rate_hz for b in batches], dtype=np.float64)

@@ -200,3 +200,16 @@ def test_on_frames_is_on_frame_one_by_one() -> None:
     assert many.dropped == one.dropped and many.dropped["other_sensor"] > 10
     assert _state(many.ingest) == _state(one.ingest) and one.ingest.stats.resyncs > 5
     assert many.source == one.source == "batch"
+
+
+def test_batches_to_arrays_is_the_concatenation() -> None:
+    from onboard.samples import batches_to_arrays
+
+    rng = np.random.default_rng(2)
+    full = [new_batch(1_000_000 + i * 5750, i, 20_000.0, 0.0598,
+                      rng.integers(-99, 99, 115).astype(np.int16), 0.0, 1, 0) for i in range(40)]
+    mixed = full[:5] + [batch(7, n=40), batch(8, rate=20_000.0, scale=0.02)] + full[5:9]
+    for run in (full, full[:1], full[3:4] * 2, mixed):
+        t, a = batches_to_arrays(run)
+        assert np.array_equal(t, np.concatenate([b.t_s for b in run]))
+        assert np.array_equal(a, np.concatenate([b.accel_mps2 for b in run]))
