@@ -32,8 +32,8 @@ FloatArray = NDArray[np.float64]
 class ImpactDetector:
     """Feed blocks with :meth:`push`; complete impacts come back as they close.
 
-    Holds a bounded history (``pre_s`` plus at most ``max_impact_s`` plus the rest window), so memory
-    stays fixed whatever the stream does.
+    Holds a bounded history (``pre_s`` and three level windows, or at most ``max_impact_s`` plus
+    the rest window, and the block being taken), so memory stays fixed whatever the stream does.
     """
 
     def __init__(self, config: DetectorConfig, first_impact_id: int = 1, bulk: bool = True) -> None:
@@ -351,8 +351,8 @@ class ImpactDetector:
     def _trim_quiet(self) -> None:
         """Drop the history that no later trigger, slow onset or level can need: what is older than
         pre_s before the last three level windows (a slow onset arms no earlier) and older than
-        the last max(pre_s, 25 ms). Whole blocks are kept, so what remains never depends on how
-        the stream was cut into blocks."""
+        the last max(pre_s, 25 ms). Whole blocks are kept: however the stream was cut, what any
+        of them needs remains."""
         want = 3 * self._level_window()
         have = 0
         for bt, _ba in reversed(self._blocks):
