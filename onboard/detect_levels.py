@@ -35,15 +35,17 @@ def split_noise(x: FloatArray) -> float:
     return MAD_TO_RMS * min(median(np.abs(p - median(p))) for p in (x[:h], x[h:]))
 
 
-def _row_medians(x: FloatArray) -> FloatArray:
-    """:func:`median` of every row of ``x``."""
+def _row_medians(x: FloatArray, scratch: bool = False) -> FloatArray:
+    """:func:`median` of every row of ``x`` (``scratch``: ``x`` may be reordered in place)."""
     k = x.shape[1] // 2
-    return np.partition(x, k, axis=1)[:, k]
+    y = x if scratch else x.copy()
+    y.partition(k, axis=1)
+    return y[:, k]
 
 
 def _row_mads(x: FloatArray) -> FloatArray:
     """The median absolute deviation (from the row's :func:`median`) of every row of ``x``."""
-    return _row_medians(np.abs(x - _row_medians(x)[:, None]))
+    return _row_medians(np.abs(x - _row_medians(x)[:, None]), scratch=True)
 
 
 def window_stats(x: FloatArray, window: int) -> tuple[list[float], list[float], list[float]]:
