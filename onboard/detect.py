@@ -13,46 +13,34 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.bounds import check
+from onboard.detect_config import WATER_REST_WINDOW_S as WATER_REST_WINDOW_S
+from onboard.detect_config import DetectorConfig as DetectorConfig
+from onboard.detect_levels import count_missing as count_missing
+from onboard.detect_levels import median as _median
+from onboard.detect_levels import split_noise as _split_noise
+from onboard.detect_levels import window_stats
 from onboard.impact import Flag, Impact
 from onboard.units import G0_MPS2
 
 FloatArray = NDArray[np.float64]
 
 
-@dataclass(frozen=True, slots=True)
-class DetectorConfig:
-    """Trigger and windows. Times in s, thresholds in g (9.80665 m/s^2), gravity in m/s^2."""
-
-    gravity_mps2: float = 9.81
-    trigger_g: float = 3.0  # above a hanging / resting / steady-descent level (about +g)
-    free_fall_trigger_g: float = 0.5  # above a free-fall level (about 0): only contact makes force
-    pre_s: float = 0.08
-    rest_window_s: float = 0.03
-    rest_tol_g: float = 0.25
-    max_impact_s: float = 3.0
-    slow_trigger_g: float = 1.0  # a whole level window this far above the level (0: off)
-
-    def __post_init__(self) -> None:
-        for name in ("gravity_mps2", "trigger_g", "free_fall_trigger_g", "pre_s", "rest_window_s",
-                     "rest_tol_g", "max_impact_s", "slow_trigger_g"):
-            check(name, getattr(self, name))  # the physical bounds of onboard.bounds
-
-
 class ImpactDetector:
     """Feed blocks with :meth:`push`; complete impacts come back as they close.
 
-    Holds a bounded history (``pre_s`` plus at most ``max_impact_s`` plus the rest window), so memory
-    stays fixed whatever the stream does.
+    Holds a bounded history (``pre_s`` and three level windows, or at most ``max_impact_s`` plus
+    the rest window, and the block being taken), so memory stays fixed whatever the stream does.
     """
 
-    def __init__(self, config: DetectorConfig, first_impact_id: int = 1) -> None:
+    def __init__(self, config: DetectorConfig, first_impact_id: int = 1, bulk: bool = True) -> None:
         self.config = config
+        # bulk: whole level windows of a quiet block are taken at once (the same figures);
+        # False keeps to the window-by-window path, the reference the tests compare it with
+        self.bulk = bulk
         self._next_id = first_impact_id
         self._blocks: deque[tuple[FloatArray, FloatArray]] = deque()
         self._armed_at: float | None = None  # trigger time (s) of the impact being collected
@@ -117,35 +105,11 @@ class ImpactDetector:
         cfg = self.config
         g = cfg.gravity_mps2
         if self._armed_at is None:
-            # The level is computed at fixed sample counts of the stream (every half window), and
-            # a trigger is searched against the level in force at each sample: how the stream was
-            # cut into blocks cannot change what is detected.
-            if not math.isfinite(self._rate_hz):
-                self._append(t[start:], a[start:])
-                return t.size
-            stop = t.size if self._to_level <= 0 else min(t.size, start + self._to_level)
-            if math.isfinite(self._level):
-                above = np.flatnonzero(a[start:stop] > self._level + self._trigger_mps2())
-                if above.size:
-                    i = start + int(above[0])
-                    self._append(t[start:i], a[start:i])
-                    self._trim(float(t[i]) - cfg.pre_s)
-                    self._armed_at = float(t[i])
-                    self._rest_since = None
-                    self._to_level -= i - start
-                    return i
-            self._append(t[start:stop], a[start:stop])
-            self._to_level -= stop - start
-            if self._to_level <= 0:
-                window = self._level_sample()
-                if self._slow_onset(window):
-                    self._to_level = self._level_window()
-                    return stop
-                self._update_level(window)
-                self._to_level = self._level_window()
-            # only the tail can be history of a later trigger (pre_s) or of the level (20 ms)
-            self._trim(float(t[stop - 1]) - max(cfg.pre_s, 0.025))
-            return stop
+            if self.bulk and math.isfinite(self._level):  # a level, so a rate, is known
+                start = self._quiet_windows(t, a, start)
+                if start == t.size:
+                    return start
+            return self._scan_quiet(t, a, start)
         # collecting: look for a run of rest samples lasting rest_window_s
         seg_t, seg_a = t[start:], a[start:]
         tol_sample, tol_mean = self._rest_tolerances()
@@ -185,6 +149,78 @@ class ImpactDetector:
             return start + end
         self._append(seg_t, seg_a)
         return t.size
+
+    def _scan_quiet(self, t: FloatArray, a: FloatArray, start: int) -> int:
+        """:meth:`_scan` while no impact is armed, up to the next level window's end."""
+        cfg = self.config
+        # The level is computed at fixed sample counts of the stream (every half window), and
+        # a trigger is searched against the level in force at each sample: how the stream was
+        # cut into blocks cannot change what is detected.
+        if not math.isfinite(self._rate_hz):
+            self._append(t[start:], a[start:])
+            return t.size
+        stop = t.size if self._to_level <= 0 else min(t.size, start + self._to_level)
+        if math.isfinite(self._level):
+            above = np.flatnonzero(a[start:stop] > self._level + self._trigger_mps2())
+            if above.size:
+                i = start + int(above[0])
+                self._append(t[start:i], a[start:i])
+                self._trim(float(t[i]) - cfg.pre_s)
+                self._armed_at = float(t[i])
+                self._rest_since = None
+                self._to_level -= i - start
+                return i
+        self._append(t[start:stop], a[start:stop])
+        self._to_level -= stop - start
+        if self._to_level <= 0:
+            window = self._level_sample()
+            if self._slow_onset(window):
+                self._to_level = self._level_window()
+                return stop
+            self._update_level(window)
+            self._to_level = self._level_window()
+            self._trim_quiet()
+        return stop
+
+    def _quiet_windows(self, t: FloatArray, a: FloatArray, start: int) -> int:
+        """What :meth:`_scan_quiet` does window by window, for the level windows that end in
+        t[start:] (the first one begun in the history), with their figures taken at once; up to
+        the first window where something happens (a trigger, a slow onset), left to
+        :meth:`_scan_quiet`. Returns where to resume."""
+        cfg = self.config
+        w = self._level_window()
+        head = w - self._to_level  # the current window's samples in the history
+        n = (t.size - start + head) // w
+        if n < BULK_MIN_WINDOWS:
+            return start
+        x = a[start:start + n * w - head]
+        if head:  # tested against this same level already: no trigger among them
+            x = np.concatenate([self._last_a(head), x])
+        peaks, levels, noises = window_stats(x, w)
+        slow = cfg.slow_trigger_g * G0_MPS2 if cfg.slow_trigger_g > 0 else math.inf
+        done = 0
+        for peak, new, noise in zip(peaks, levels, noises, strict=True):
+            # the same float expressions as _scan_quiet, _slow_onset and _update_level
+            trigger = self._trigger_mps2()
+            rise = max(slow, 6.0 * self._noise)
+            if peak > self._level + trigger or new > min([self._level, *self._recent_levels]) + rise:
+                break  # a trigger or a slow onset: _scan_quiet arms it
+            if new <= self._level + 0.25 * trigger:
+                self._recent_levels.append(self._level)
+                self._level, self._noise = new, noise
+            done += 1
+        if done == 0:
+            return start
+        end = start + done * w - head
+        # of these samples only the tail _trim_quiet keeps is history
+        first = start
+        if end - start >= 3 * w:
+            cut = min(float(t[end - 3 * w]) - cfg.pre_s, float(t[end - 1]) - max(cfg.pre_s, 0.025))
+            first += int(np.searchsorted(t[start:end], cut))
+        self._append(t[first:end], a[first:end])
+        self._trim_quiet()
+        self._to_level = w
+        return end
 
     def _slow_onset(self, window: tuple[FloatArray, float] | None) -> bool:
         """Arm on a slow onset: the last level window's median (``window``: its samples and their
@@ -282,7 +318,11 @@ class ImpactDetector:
         """The last ~20 ms of the stream and their median (None before any sample)."""
         if not self._blocks:
             return None
-        want = self._level_window()
+        x = self._last_a(self._level_window())
+        return x, _median(x)
+
+    def _last_a(self, want: int) -> FloatArray:
+        """The last ``want`` values in the history (fewer if it holds fewer)."""
         tail: list[FloatArray] = []
         have = 0
         for _bt, ba in reversed(self._blocks):
@@ -290,8 +330,7 @@ class ImpactDetector:
             have += ba.size
             if have >= want:
                 break
-        x = np.concatenate(tail[::-1])[-want:]
-        return x, _median(x)
+        return np.concatenate(tail[::-1])[-want:]
 
     def _update_level(self, window: tuple[FloatArray, float] | None = None) -> None:
         """Track the quiet level: the median of the last ~20 ms (robust to spikes), and its noise
@@ -308,6 +347,21 @@ class ImpactDetector:
                 self._recent_levels.append(self._level)
             self._level = new
             self._noise = _split_noise(x)
+
+    def _trim_quiet(self) -> None:
+        """Drop the history that no later trigger, slow onset or level can need: what is older than
+        pre_s before the last three level windows (a slow onset arms no earlier) and older than
+        the last max(pre_s, 25 ms). Whole blocks are kept: however the stream was cut, what any
+        of them needs remains."""
+        want = 3 * self._level_window()
+        have = 0
+        for bt, _ba in reversed(self._blocks):
+            have += bt.size
+            if have >= want:
+                pre = self.config.pre_s
+                last = float(self._blocks[-1][0][-1])
+                self._trim(min(float(bt[have - want]) - pre, last - max(pre, 0.025)))
+                return
 
     def _trim(self, t_keep_from: float) -> None:
         while self._blocks and self._blocks[0][0][-1] < t_keep_from:
@@ -347,37 +401,10 @@ class ImpactDetector:
         return imp
 
 
-#: The rest that closes an impact under water (s): it alone gives the bias (the descent before
-#: contact need not read exactly +1 g), past its first 20 ms (the rebound's last swing).
-WATER_REST_WINDOW_S = 0.2
 #: A slow onset is measured from the lowest level of this many windows (~100 ms) before it.
 SLOW_BASE_WINDOWS = 5
-
-
-def _median(x: FloatArray) -> float:
-    """The middle order statistic (the upper of the two for an even size): a robust level at a
-    fraction of np.median's cost, which the stream pays every 20 ms of samples."""
-    k = x.size // 2
-    return float(np.partition(x, k)[k])
-
-
-def _split_noise(x: FloatArray) -> float:
-    """Robust noise rms of a quiet window (m/s^2): the smaller of its two halves' median absolute
-    deviations, so a release (a step from +g to 0) inside the window does not pass for noise."""
-    if x.size < 8:
-        return 0.0
-    h = x.size // 2
-    return 1.4826 * min(_median(np.abs(p - _median(p))) for p in (x[:h], x[h:]))
-
-
-def count_missing(t_s: FloatArray) -> int:
-    """Samples missing in time gaps longer than 1.5 sample periods (median period)."""
-    if t_s.size < 3:
-        return 0
-    dt = np.diff(t_s)
-    period = float(np.median(dt))
-    gaps = dt[dt > 1.5 * period]
-    return int(np.sum(np.rint(gaps / period) - 1))
+#: Whole level windows a quiet block must hold to take their figures at once (fewer: one by one).
+BULK_MIN_WINDOWS = 1
 
 
 def detect_impacts(t_s: FloatArray, accel_mps2: FloatArray, config: DetectorConfig,

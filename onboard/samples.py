@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,6 +40,36 @@ class SampleBatch:
         return self.t_first_us * 1e-6 + np.arange(self.counts.size) / self.rate_hz
 
 
+_new = object.__new__
+_SET = tuple(getattr(SampleBatch, name).__set__ for name in SampleBatch.__slots__)
+
+
+def new_batch(t_first_us: int, seq: int, rate_hz: float, scale_mps2: float, counts: NDArray[np.int16],
+              recv_time_s: float, system_id: int, sensor_id: int) -> SampleBatch:
+    """``SampleBatch(...)`` with every field given, at half the cost: the stream makes one per
+    received frame, and the frozen dataclass's ``__init__`` goes through ``object.__setattr__``
+    for each field where this sets the slots directly (tests/test_service_ingest.py: equal)."""
+    b = _new(SampleBatch)
+    s0, s1, s2, s3, s4, s5, s6, s7 = _SET
+    s0(b, t_first_us)
+    s1(b, seq)
+    s2(b, rate_hz)
+    s3(b, scale_mps2)
+    s4(b, counts)
+    s5(b, recv_time_s)
+    s6(b, system_id)
+    s7(b, sensor_id)
+    return b
+
+
+@lru_cache(maxsize=16)
+def _offsets_s(n: int, rate_hz: float) -> NDArray[np.float64]:
+    """``np.arange(n) / rate_hz``: the same for every batch of a stream (read only)."""
+    out = np.arange(n) / rate_hz
+    out.flags.writeable = False
+    return out
+
+
 def batches_to_arrays(
     batches: Sequence[SampleBatch],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -56,7 +87,7 @@ def batches_to_arrays(
     if counts.size == n0 * len(batches) and all(
         b.counts.size == n0 and b.rate_hz == rate0 and b.scale_mps2 == scale0 for b in batches
     ):  # the usual run: full batches of one rate and scale
-        t = (first_s[:, None] + np.arange(n0) / rate0).ravel()
+        t = (first_s[:, None] + _offsets_s(n0, rate0)).ravel()
         return t, counts * scale0
     sizes = np.array([b.counts.size for b in batches])
     rate = np.array([b.rate_hz for b in batches], dtype=np.float64)
