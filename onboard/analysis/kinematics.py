@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from scipy.integrate import cumulative_trapezoid
 
 from onboard.analysis.onset import robust_onset
+from onboard.analysis.order_stats import median
 from onboard.analysis.result import Kinematics
 from onboard.impact import Flag, Impact
 from onboard.units import G0_MPS2
@@ -56,7 +57,7 @@ class MeasuredImpact:
 
 
 def _robust_std(x: FloatArray) -> float:
-    return float(1.4826 * np.median(np.abs(x - np.median(x)))) if x.size else math.nan
+    return 1.4826 * median(np.abs(x - median(x))) if x.size else math.nan
 
 
 def _correlation_samples(x: FloatArray, max_lag: int = 40) -> float:

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
+from onboard.analysis.order_stats import median
 from onboard.units import RHO_SOLID_KGM3
 
 FloatArray = NDArray[np.float64]
@@ -157,7 +158,7 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
         after = residual_mps2[p + 2 * half:p + span + 1]
         if before.size == 0 or after.size == 0:
             return False
-        return wide and float(np.median(after) - np.median(before)) < VALLEY_SHARE * hp[p]
+        return wide and median(after) - median(before) < VALLEY_SHARE * hp[p]
 
     peaks = peaks[np.array([is_pulse(int(p)) for p in peaks], dtype=bool)] if peaks.size else peaks
     energy = float(np.sum(hp[moving] ** 2))

@@ -1,0 +1,28 @@
+"""np.median's value at a fraction of its cost on the small arrays of the analysis (pure).
+
+np.median goes through numpy's generic reduction machinery, about 15 us a call whatever the size;
+the analysis takes hundreds of medians of a few dozen samples per impact (noise levels, the spike
+test's windows). A sort of the few samples gives the same value.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+def median(x: FloatArray) -> float:
+    """The median of ``x`` as np.median gives it (the mean of the two middle values for an even
+    size; NaN if ``x`` holds a NaN or is empty)."""
+    n = x.size
+    if n == 0:
+        return math.nan
+    s = np.sort(x, axis=None)
+    if math.isnan(float(s[-1])):  # a sort puts NaNs last
+        return math.nan
+    h = n // 2
+    return float(s[h]) if n % 2 else float((s[h - 1] + s[h]) / 2.0)
