@@ -208,3 +208,20 @@ def test_memory_recv_many() -> None:
     b.close()
     with pytest.raises(LinkError):
         b.recv_many(1)
+
+
+def test_the_receive_buffer_is_forced_beyond_rmem_max_where_permitted() -> None:
+    """With CAP_NET_ADMIN (root) Linux grants SO_RCVBUFFORCE beyond net.core.rmem_max: the 8 MB
+    asked for, which a scheduling stall of the service at a few M samples/s needs."""
+    import os
+    import sys
+
+    if sys.platform != "linux" or os.geteuid() != 0:
+        pytest.skip("forcing the buffer needs Linux and CAP_NET_ADMIN")
+    rmem_max = int(open("/proc/sys/net/core/rmem_max").read())
+    asked = max(8 * 1024 * 1024, 2 * rmem_max)
+    t = UdpTransport(("127.0.0.1", 0), None, rcvbuf_bytes=asked)
+    try:
+        assert t.rcvbuf_granted_bytes // 2 >= asked > rmem_max
+    finally:
+        t.close()

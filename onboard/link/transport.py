@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import socket
+import sys
 import threading
 from collections import deque
 from typing import Protocol
@@ -15,6 +16,8 @@ from typing import Protocol
 from onboard.errors import LinkError
 
 log = logging.getLogger(__name__)
+
+_LINUX_SO_RCVBUFFORCE = 33  # beyond net.core.rmem_max, with CAP_NET_ADMIN
 
 Addr = tuple[str, int]
 
@@ -77,7 +80,9 @@ class UdpTransport:
         self._timeout_s: float | None = None  # the socket's: None blocks (Python's default)
 
     def _set_rcvbuf(self, nbytes: int) -> None:
-        force = getattr(socket, "SO_RCVBUFFORCE", None)
+        # Python's socket module has no SO_RCVBUFFORCE; Linux's is 33 (asm-generic/socket.h)
+        force = getattr(socket, "SO_RCVBUFFORCE", _LINUX_SO_RCVBUFFORCE if sys.platform == "linux"
+                        else None)  # fmt: skip
         if force is not None:
             try:  # beyond rmem_max, needs CAP_NET_ADMIN
                 self._sock.setsockopt(socket.SOL_SOCKET, force, nbytes)
@@ -86,8 +91,9 @@ class UdpTransport:
         else:
             self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, nbytes)
         self.rcvbuf_granted_bytes = int(self._sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF))
-        # Linux reports twice the usable size.
-        if self.rcvbuf_granted_bytes < nbytes:
+        # Linux reports twice the size asked for (the kernel's bookkeeping share)
+        usable = self.rcvbuf_granted_bytes // 2 if sys.platform == "linux" else self.rcvbuf_granted_bytes
+        if usable < nbytes:
             log.warning(
                 "UDP receive buffer: asked %d bytes, got %d (raise net.core.rmem_max)",
                 nbytes, self.rcvbuf_granted_bytes,
