@@ -20,13 +20,11 @@ from onboard.analysis.fitdata import FitData
 from onboard.analysis.kernels import INSIDE, NOT_DEFINITE, PROJECTED, Arrays, layout_arrays, linear_step
 from onboard.analysis.linsolve import Face, LinearSolution, Tie, solve_bounded
 from onboard.analysis.normal import NormalSums
-from onboard.physics.force import force_basis
 from onboard.physics.geometry import Constants
 from onboard.physics.params import Probe
 from onboard.units import RHO_SOLID_KGM3
 
 FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: rho_f / rho_s stays near or below random close packing (paper §4); a margin above 0.64.
 RHO_F_MAX_FRACTION = 0.72
@@ -94,13 +92,6 @@ class BetaProblem:
         self._faces: dict[tuple[StrengthLaw, bool], Face] = {}  # last constrained optimum, by layout
         self._arrays: dict[tuple[StrengthLaw, bool], tuple[Arrays, int, int]] = {}
 
-    def basis(self, beta: float) -> FloatArray:
-        """B at beta, explicitly (n x 3, per unit probe mass): for the model, not the search."""
-        d = self.data
-        self.n_evals += 1
-        return force_basis(d.depth_m, d.v_mps, self._dvdt(), self.probe, beta,
-                           self.g) / self.probe.mass_kg  # fmt: skip
-
     def model(self, beta: float, x: FloatArray) -> FloatArray:
         """The model's specific force B(beta) x at every fit point (m/s^2), from the normal sums
         of the current data (what ``basis(beta) @ x`` gives, without building B)."""
@@ -151,10 +142,10 @@ class BetaProblem:
         The usual case, the unconstrained minimum inside the bounds, is solved compiled
         (onboard.analysis.kernels); a bound or the tie goes to the exact face solver."""
         shift = nrm.with_shift
-        idx4, lo, hi = self._layout(law, shift)
+        idx4 = self._layout(law, shift)[0]
         idx_arr, n0, tj = self._layout_arrays(law, shift)
         rho_f = self.rho0 / (1.0 - beta) if self.rho0 is not None else 0.0
-        ratio, offset = TAN_PHI_MAX * (1 - beta), -TAN_PHI_MAX * self.rho_w
+        ratio, offset = self._tie(beta)
         step = linear_step(nrm.g6, nrm.h6, self.yy, rho_f, idx_arr, n0, tj, ratio, offset, exact,
                            with_cov)
         if step.status == INSIDE or step.status == PROJECTED:
@@ -175,8 +166,8 @@ class BetaProblem:
         """min yy - 2 x.h + x.G.x over the layout's unknowns within their bounds and the tie."""
         idx, lo, hi = self._layout(law, shift)
         _, _, tj = self._layout_arrays(law, shift)
-        ties = (Tie(j=tj, i=0, ratio=TAN_PHI_MAX * (1 - beta),
-                    offset=-TAN_PHI_MAX * self.rho_w),) if tj >= 0 else ()  # fmt: skip
+        ratio, offset = self._tie(beta)
+        ties = (Tie(j=tj, i=0, ratio=ratio, offset=offset),) if tj >= 0 else ()
         key = (law, shift)
         # the face the last solve of this layout ended on is the likeliest at a nearby beta
         sol = solve_bounded(g, h, yy, lo, hi, ties, exact, self._faces.get(key))
@@ -187,6 +178,11 @@ class BetaProblem:
         x[idx] = sol.x
         cov = _cov_full(sol, idx)[:3, :3].copy() if with_cov else NO_COV
         return BetaFit(beta, max(sol.chi2, 0.0), x[:3].copy(), cov, float(x[3]))
+
+    def _tie(self, beta: float) -> tuple[float, float]:
+        """(ratio, offset) of phi's bound as a tie, X <= ratio rho_f + offset, at beta (X =
+        (rho0 - rho_w) tan phi and rho0 = rho_f (1 - beta))."""
+        return TAN_PHI_MAX * (1 - beta), -TAN_PHI_MAX * self.rho_w
 
     def _layout_arrays(self, law: StrengthLaw, shift: bool) -> tuple[Arrays, int, int]:
         """The layout's unknowns and bounds for the kernel, how many unknowns are the law's (not

@@ -93,10 +93,11 @@ def psi_columns(z: FloatArray, v: FloatArray, a: FloatArray, lc: float, lp: floa
     where u = z - ``lc`` > 0."""
     n = z.size
     i1, i2, i3 = stages
-    psi = np.zeros((n, ROWS))
     if _LIB is not None:
+        psi = np.empty((n, ROWS))  # the kernel zeroes it
         _LIB.psi_columns(_addr(z), _addr(v), _addr(a), n, lc, lp, c_aft, i1, i2, i3, _addr(psi))
         return psi
+    psi = np.zeros((n, ROWS))
     v2 = v * v
     s1, s2, s3 = slice(i1, i2), slice(i2, i3), slice(i3, None)
     z1, zz1 = z[s1], z[s1] * z[s1]

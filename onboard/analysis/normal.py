@@ -30,7 +30,6 @@ from onboard.physics.params import Probe
 
 FloatArray = NDArray[np.float64]
 
-_M_ROWS = 23
 #: (row of Psi, column of [B | dB/dz]) of each entry that NormalSums.normal sets in M, in its order.
 _M_CELLS = (
     (0, 0), (5, 0), (6, 0), (7, 0), (8, 0), (9, 0), (10, 0), (11, 0), (12, 0), (13, 0),

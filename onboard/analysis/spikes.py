@@ -69,22 +69,24 @@ class Spikes:
         """Median grain diameter from the spikes' impulses: a contact brings a grain (with the added
         mass of a sphere, half its volume) to the probe speed, J = 1.5 rho_s (pi/6) d^3 v, and J is
         the probe mass times the spike's area. None without spikes."""
+        d = self.diameters_m(probe_mass_kg)
+        d = d[np.isfinite(d)]
+        return float(np.median(d)) if d.size else None
+
+    def diameters_m(self, probe_mass_kg: float) -> FloatArray:
+        """Each spike's grain diameter from its impulse (m), as :meth:`impulse_diameter_m` reads
+        it; inf where the spike has no positive area or speed."""
         ok = (self.area_mps > 0) & (self.speed_mps > 0)
-        if not ok.any():
-            return None
+        d = np.full(self.count, np.inf)
         j = probe_mass_kg * self.area_mps[ok]
-        d = np.cbrt(6.0 * j / (GRAIN_MASS_FACTOR * RHO_SOLID_KGM3 * math.pi * self.speed_mps[ok]))
-        return float(np.median(d))
+        d[ok] = np.cbrt(6.0 * j / (GRAIN_MASS_FACTOR * RHO_SOLID_KGM3 * math.pi * self.speed_mps[ok]))
+        return d
 
     def without_steps(self, probe_mass_kg: float, max_grain_m: float) -> Spikes:
         """These spikes less those whose own impulse, at the probe's speed there, would take a
         grain larger than ``max_grain_m`` (m): a contact's impulse is the grain's momentum, so a big
         pulse at a low speed (a stiff layer met near the stop) is no grain. ``steps`` counts them."""
-        ok = (self.area_mps > 0) & (self.speed_mps > 0)
-        d = np.full(self.count, np.inf)
-        j = probe_mass_kg * self.area_mps[ok]
-        d[ok] = np.cbrt(6.0 * j / (GRAIN_MASS_FACTOR * RHO_SOLID_KGM3 * math.pi * self.speed_mps[ok]))
-        big = d > max_grain_m
+        big = self.diameters_m(probe_mass_kg) > max_grain_m
         if not big.any():
             return self
         keep = ~big
