@@ -23,6 +23,7 @@ from onboard.detect_levels import count_missing as count_missing
 from onboard.detect_levels import median as _median
 from onboard.detect_levels import split_noise as _split_noise
 from onboard.detect_levels import window_stats
+from onboard.detect_rest import rest_center_mps2, rest_tolerances, rest_windows
 from onboard.impact import Flag, Impact
 from onboard.units import G0_MPS2
 
@@ -83,10 +84,13 @@ class ImpactDetector:
                 return []
         if not math.isfinite(self._rate_hz):
             # from the stream's first 16 samples, however they arrive
-            self._head_t.extend(t[:16 - len(self._head_t)].tolist())
+            n_before = len(self._head_t)
+            self._head_t.extend(t[:16 - n_before].tolist())
             if len(self._head_t) >= 16:
                 self._rate_hz = 1.0 / float(np.median(np.diff(self._head_t)))
-                self._to_level = self._level_window()
+                # the level windows count from the stream's first sample, whichever block the
+                # rate became known in: their phase must not depend on how the stream was cut
+                self._to_level = max(self._level_window() - n_before, 1)
         self._last_t = float(t[-1])
         out: list[Impact] = []
         start = 0
@@ -113,7 +117,7 @@ class ImpactDetector:
         # collecting: look for a run of rest samples lasting rest_window_s
         seg_t, seg_a = t[start:], a[start:]
         tol_sample, tol_mean = self._rest_tolerances()
-        quiet = np.abs(seg_a - g) <= tol_sample
+        quiet = np.abs(seg_a - rest_center_mps2(g, self._level)) <= tol_sample
         n_win = self._rest_window_samples()
         idx = 0
         while idx < seg_t.size:
@@ -258,18 +262,7 @@ class ImpactDetector:
         return np.concatenate(tail_t[::-1])[-want:], np.concatenate(tail_a[::-1])[-want:]
 
     def _rest_tolerances(self) -> tuple[float, float]:
-        """(per-sample, window-mean) tolerances of rest around +g, m/s^2. Each sample of a rest
-        window lies within the larger of ``rest_tol_g`` and 4.5 noise rms of +g, and the window's
-        mean within ``rest_tol_g`` (or the mean's own noise): on a noisy sensor single samples
-        stray, but a slow braking plateau still shows in the mean. At low gravity the last
-        braking is weak too: never accept more than half of g."""
-        cfg = self.config
-        g = cfg.gravity_mps2
-        base = min(cfg.rest_tol_g * G0_MPS2, 0.5 * g) if g > 0 else cfg.rest_tol_g * G0_MPS2
-        n_win = self._rest_window_samples()
-        # band-limited noise: about a quarter of the window's samples are independent
-        mean_noise = 3.0 * self._noise / math.sqrt(max(n_win / 4.0, 1.0))
-        return max(base, 4.5 * self._noise), max(base, mean_noise)
+        return rest_tolerances(self.config, self._noise, self._rest_window_samples())
 
     def _rest_window_samples(self) -> int:
         """Samples in a rest window (``rest_window_s`` at the stream's rate)."""
@@ -281,15 +274,13 @@ class ImpactDetector:
                   ) -> int | None:
         """Where, in this block's part of a rest-candidate run, a rest window first completes (an
         index past its last sample), or None. Earlier blocks' part of the run counts too."""
-        g = self.config.gravity_mps2
         prev = sum(p.size for p in self._run_a)
         if prev + run_a.size < n_win:
             return None
         r = np.concatenate([*self._run_a, run_a]) if self._run_a else run_a
         rt = np.concatenate([*self._run_t, run_t]) if self._run_t else run_t
-        cs = np.concatenate([[0.0], np.cumsum(r - g)])
-        means = (cs[n_win:] - cs[:-n_win]) / n_win
-        ok = np.flatnonzero(np.abs(means) <= tol_mean)
+        ok = rest_windows(r, n_win, rest_center_mps2(self.config.gravity_mps2, self._level),
+                               tol_mean)
         # a window that ended in an earlier block was checked there already
         ok = ok[ok + n_win > prev]
         if ok.size == 0:

@@ -135,3 +135,29 @@ def test_noisy_stream_cut_any_way_gives_the_same_impacts(noise_g: float) -> None
             continue
         for (t1, a1, c1, s1), (t2, a2, c2, s2) in zip(ref, got, strict=True):
             assert np.array_equal(t1, t2) and np.array_equal(a1, a2) and (c1, s1) == (c2, s2)
+
+
+def test_rest_is_found_around_plus_g_and_the_bias_on_the_moon() -> None:
+    """On the Moon a 0.49 m/s^2 bias is 30 % of g; at 50 kHz a 30 ms rest window holds 1500
+    samples of 0.1 g noise (validation/stress_set s04): the rest is looked for around g plus the
+    bias the free fall shows, with a per-sample bound that noise alone seldom passes in so many
+    samples, so the impact closes at its rest, not as no_rest."""
+    import json
+    from pathlib import Path
+
+    from onboard.tracefile import read_trace_csv
+    d = Path(__file__).resolve().parents[1] / "validation" / "stress_set"
+    truth = json.loads((d / "s04.json").read_text())
+    t, a = read_trace_csv(d / "s04.csv")
+    imps = detect_impacts(t, a, DetectorConfig(gravity_mps2=truth["gravity_mps2"]))
+    assert len(imps) == 1 and Flag.NO_REST not in imps[0].flags
+    assert abs(imps[0].t_s[imps[0].i_stop] - truth["t_stop_s"]) < 0.005
+
+
+def test_rest_centre_and_sample_bound() -> None:
+    from onboard.detect_rest import rest_center_mps2, sample_sd
+    assert rest_center_mps2(1.625, 0.49) == pytest.approx(1.625 + 0.49)  # free fall: the bias
+    assert rest_center_mps2(9.81, 9.81 + 0.3) == pytest.approx(9.81 + 0.3)  # hanging: g + bias
+    assert rest_center_mps2(9.81, 3.0) == pytest.approx(9.81 + 1.0)  # at most 1 m/s^2 moved
+    assert rest_center_mps2(9.81, float("nan")) == 9.81
+    assert sample_sd(10) == 4.5 and 4.9 < sample_sd(1500) < 5.3

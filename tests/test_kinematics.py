@@ -78,3 +78,51 @@ def test_rebound_is_flagged() -> None:
     imp = detect_impacts(tr.t_s, a, DetectorConfig())[0]
     m = measure(imp, 9.81, PROBE.cone_length_m)
     assert Flag.REBOUND in m.flags
+
+
+def test_a_gain_error_is_read_off_long_quiet_segments() -> None:
+    """Free fall reads 0 and rest +g: with long, quiet segments their difference measures a gain
+    1.5 % off, and the speed follows it; the gain's sd shrinks from the stated 1 %."""
+    sensor = dataclasses.replace(QUIET, scale_error=0.015, bias_mps2=0.3)
+    tr = synthesize(get_preset("cohesive"), PROBE, 6.0, sensor=sensor, seed=8, pre_s=0.2, post_s=0.3)
+    imp = detect_impacts(tr.t_s, tr.accel_mps2, DetectorConfig(rest_window_s=0.25))[0]
+    plain = measure(imp, 9.81, PROBE.cone_length_m)
+    m = measure(imp, 9.81, PROBE.cone_length_m, gain_sd=0.01)
+    assert plain.scale == 1.0 and plain.scale_sd == 0.0
+    assert m.scale == pytest.approx(1.015, abs=0.002)
+    assert m.scale_sd < 0.005
+    assert m.impact_velocity_mps == pytest.approx(6.0, rel=0.002)
+    assert plain.impact_velocity_mps == pytest.approx(6.0 * 1.015, rel=0.002)
+
+
+def test_a_rest_that_is_not_plus_g_leaves_the_stated_gain() -> None:
+    """A rest reading 10 % low (a tilted probe, a hang) is no gain error the stated 1 % allows:
+    the stated gain stays, with its sd."""
+    tr = synthesize(get_preset("cohesive"), PROBE, 6.0, sensor=QUIET, seed=8, pre_s=0.2, post_s=0.3)
+    imp = detect_impacts(tr.t_s, tr.accel_mps2, DetectorConfig(rest_window_s=0.25))[0]
+    a = imp.accel_mps2.copy()
+    a[imp.i_stop:] -= 0.1 * 9.81
+    m = measure(dataclasses.replace(imp, accel_mps2=a), 9.81, PROBE.cone_length_m, gain_sd=0.01)
+    assert m.scale == 1.0 and m.scale_sd == 0.01
+
+
+def test_a_short_noisy_free_fall_is_still_free_fall() -> None:
+    """At 2 kHz with 2.7 g of noise, 47 samples of free fall have a median that strays past g/2
+    below 0 (validation/stress_set s23): still free fall, and the stop is the detector's (the
+    first speed from so noisy a level cannot move it), so speed and depth hold."""
+    import json
+    from pathlib import Path
+
+    from onboard.tracefile import read_trace_csv
+    d = Path(__file__).resolve().parents[1] / "validation" / "stress_set"
+    truth = json.loads((d / "s23.json").read_text())
+    t, a = read_trace_csv(d / "s23.csv")
+    imp = detect_impacts(t, a, DetectorConfig())[0]
+    probe = Probe(truth["probe"]["mass_kg"], truth["probe"]["diameter_m"],
+                  truth["probe"]["cone_half_angle_deg"], truth["probe"]["aftbody_length_m"],
+                  truth["probe"]["friction_coefficient"], truth["probe"]["k0"])
+    m = measure(imp, 9.81, probe.cone_length_m, gain_sd=0.01)
+    assert m.descent is Descent.FREE_FALL
+    assert m.duration_s == pytest.approx(truth["duration_s"], abs=0.003)
+    assert m.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.02)
+    assert m.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.03)

@@ -20,12 +20,14 @@ from validation.metrics import COVERAGE_RANGE, score
 from validation.score import analyse, load_subset
 
 SET = Path(__file__).resolve().parents[1] / "validation" / "set"
+STRESS_SET = SET.parent / "stress_set"
 
 
 @functools.cache
 def _run(subset: str) -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]], dict[str, Any]]:
-    entries, truths = load_subset(SET, subset)
-    results = analyse(SET, entries, jobs=2)
+    where = STRESS_SET if subset == "stress" else SET
+    entries, truths = load_subset(where, subset)
+    results = analyse(where, entries, jobs=2)
     return results, truths, score(results, truths)
 
 
@@ -38,15 +40,16 @@ def test_main_set_meets_the_targets() -> None:
     _, _, s = _run("main")
     assert s["n"] >= 100
     assert s["class_accuracy"] >= 0.95, s["class_confusion"]
-    # measured: v 0.09 %, z 0.20 %, rho_f 9.0 % / 0.02 %, sigma_c 1.8 %, phi 0.47 deg, grain 3.3 %
-    assert s["v_rel"] <= _limit(0.005, 0.0009)
-    assert s["depth_rel"] <= _limit(0.005, 0.0020)
-    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.090)
-    assert s["rho_f_rel_given"] <= _limit(0.02, 0.0002)
-    assert s["sigma_c_rel"] <= _limit(0.10, 0.018)
-    assert s["phi_abs_deg"] <= _limit(2.0, 0.47)
-    assert s["grain_rel"] <= _limit(0.15, 0.033)
-    assert s["contact_within_tol"] >= 0.90  # measured 0.93
+    # measured: v 0.21 %, z 0.32 %, rho_f 8.4 % / 0.03 %, sigma_c 1.9 %, phi 0.59 deg, grain 4.5 %
+    # (v and z read the gain off the quiet segments: exact here, so that only adds their noise)
+    assert s["v_rel"] <= _limit(0.005, 0.0021)
+    assert s["depth_rel"] <= _limit(0.005, 0.0032)
+    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.084)
+    assert s["rho_f_rel_given"] <= _limit(0.02, 0.0003)
+    assert s["sigma_c_rel"] <= _limit(0.10, 0.019)
+    assert s["phi_abs_deg"] <= _limit(2.0, 0.59)
+    assert s["grain_rel"] <= _limit(0.15, 0.045)
+    assert s["contact_within_tol"] >= 0.95  # measured 0.975
     for mode in ("unknown", "given"):
         pooled = s["coverage"][mode]["pooled"]["coverage"]
         assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], (mode, s["coverage"][mode])
@@ -56,13 +59,30 @@ def test_constants_off_by_their_uncertainty() -> None:
     """mu and K0 each off by a lognormal 20 % draw in the probe file, the gain by a normal 1 %."""
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
-    # measured: v 0.85 %, z 0.94 %, rho_f 11.8 %, sigma_c 7.6 %, phi 3.9 deg
+    # measured: v 0.69 %, z 0.65 %, rho_f 11.1 %, sigma_c 8.7 %, phi 4.1 deg
     assert s["v_rel"] <= 0.01 and s["depth_rel"] <= 0.01
     assert s["rho_f_rel_unknown"] <= 0.20
-    assert s["sigma_c_rel"] <= _limit(0.20, 0.076)
+    assert s["sigma_c_rel"] <= _limit(0.20, 0.087)
     assert s["phi_abs_deg"] <= 5.0
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
     assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
+
+
+def test_the_sensor_envelope_edges() -> None:
+    """Item 6's envelope (validation/stress_set, 48 drops): 2, 5 and 50 kHz; noise 0.6-1 % of the
+    peak (at most 3 g); bias 0.3-0.5 m/s^2; the gain off by 1-2 % and not stated; 20-25 ms of free
+    fall, 50-60 ms of rest. Every drop closes at its rest with a speed, the contact is within its
+    tolerance nearly everywhere, and the speed and depth are off by about the gain's error (which
+    the quiet segments, this short and noisy, can seldom read)."""
+    results, _, s = _run("stress")
+    assert s["n"] >= 48
+    for r in results:
+        rep = r.get("unknown") or {}
+        assert "no_rest" not in rep.get("flags", []) and rep.get("impact_velocity_mps"), r["id"]
+    # measured: contact 95.8 %, v 1.38 %, z 1.24 %, v's 90 % interval holds 79 % of the truths
+    assert s["contact_within_tol"] >= 0.92
+    assert s["v_rel"] <= 0.0175 and s["depth_rel"] <= 0.016
+    assert s["coverage"]["unknown"]["impact_velocity_mps"]["coverage"] >= 0.70
 
 
 def _oom(kind: str) -> list[tuple[dict[str, Any], dict[str, Any]]]:

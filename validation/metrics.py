@@ -32,6 +32,9 @@ TARGETS = {
     # issue 12 item 4: drops through water (validation/water_set); the soil's figures are shown
     # in the table but the targets are the kinematics and the class
     "water": {"class_accuracy": (0.95, ">="), "v_rel": (0.02, "<="), "depth_rel": (0.02, "<=")},
+    # issue 10 item 6: the sensor envelope's edges (validation/stress_set; the gain off by 1-2 %)
+    "stress": {"v_rel": (0.01, "<="), "depth_rel": (0.01, "<="),
+               "contact_within_tol": (0.95, ">=")},
 }
 COVERAGE_RANGE = (0.80, 0.98)
 

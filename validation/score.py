@@ -2,6 +2,7 @@
 
     python -m validation.score --set validation/set --subset main [--jobs 2] [--out results.json]
     python -m validation.score --set validation/water_set --subset water
+    python -m validation.score --set validation/stress_set --subset stress
 
 Each trace is analysed twice in process (onboard.analysis.pipeline.analyze_trace): with rho0
 unknown and with rho0 given as the truth; gravity and the probe file (true, or perturbed for the
@@ -127,8 +128,9 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m validation.score", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--set", default="validation/set", help="set folder with index.json")
-    p.add_argument("--subset", default="main", choices=("main", "perturbed", "oom", "water"),
-                   help="main, perturbed, oom (validation/set) or water (validation/water_set)")
+    p.add_argument("--subset", default="main", choices=("main", "perturbed", "oom", "water", "stress"),
+                   help="main, perturbed, oom (validation/set), water (validation/water_set) or "
+                        "stress (validation/stress_set)")
     p.add_argument("--ids", nargs="*", default=None, help="only these ids")
     p.add_argument("--limit", type=int, default=None, help="only the first N traces")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
@@ -146,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     results = analyse(set_dir, entries, a.jobs)
     s = score(results, truths)
-    targets = a.subset if a.subset in ("perturbed", "water") else "main"
+    targets = a.subset if a.subset in ("perturbed", "water", "stress") else "main"
     sys.stdout.write(f"subset {a.subset}: analysed in {time.monotonic() - t0:.0f} s "
                      f"({a.jobs} workers)\n{table(s, targets)}\n")
     errors = [r for r in results if "error" in r]

@@ -37,7 +37,7 @@ class DropOut:
     params: dict[str, Any] = field(default_factory=dict)
 
 
-def _truth(d: DropOut, t_contact: float, sensor: dict[str, Any], peak_f: float, clipped: bool
+def truth_of(d: DropOut, t_contact: float, sensor: dict[str, Any], peak_f: float, clipped: bool
            ) -> dict[str, Any]:
     s = d.drop.spec
     grain = None
@@ -84,7 +84,7 @@ def write_drop(out: Path, d: DropOut, dt_s: float) -> list[dict[str, Any]]:
     sensor = sensor_of(s, d.drop.noise_rms_mps2)
     t, a, clipped = read(fine, sensor, s.seed + 7, dt_s)
     peak_f = float(np.max(anti_alias(fine, dt_s, sensor)))
-    truth = _truth(d, n_ff * dt_s, sensor.to_dict(), peak_f, clipped)
+    truth = truth_of(d, n_ff * dt_s, sensor.to_dict(), peak_f, clipped)
     subset = "oom" if d.kind is not None else "main"
     write_csv(out / f"{d.ident}.csv", t, a)
     (out / f"{d.ident}_probe.toml").write_text(probe_toml(s, comment="the true probe"))
@@ -112,8 +112,8 @@ def write_drop(out: Path, d: DropOut, dt_s: float) -> list[dict[str, Any]]:
 
 
 def write_index(out: Path, entries: list[dict[str, Any]], seed: int, argv: list[str],
-                seconds: dict[str, float], dt_s: float) -> None:
+                seconds: dict[str, float], dt_s: float, generator: str = "validation.make_set") -> None:
     write_json(out / "index.json", {
-        "generator": "validation.make_set", "seed": seed, "command": " ".join(argv), "dt_s": dt_s,
+        "generator": generator, "seed": seed, "command": " ".join(argv), "dt_s": dt_s,
         "generated_utc": dt_.datetime.now(dt_.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "seconds": seconds, "traces": entries})

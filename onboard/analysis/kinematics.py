@@ -52,6 +52,7 @@ class MeasuredImpact:
     flags: frozenset[Flag]
     contact_sd_s: float = 0.0  # 1 sd of the contact time from the onset fit
     bias_sd_mps2: float = 0.0  # 1 sd of the bias estimate
+    scale_sd: float = 0.0  # 1 sd of the gain (relative) after the quiet segments' calibration
     integration_s: float = 0.0  # contact to the end of the record: what the velocity integrates
     noise_corr_samples: float = 1.0  # the noise's correlation length (samples): 1 + 2 sum of rho
 
@@ -80,21 +81,48 @@ def _correlation_samples(x: FloatArray, max_lag: int = 40) -> float:
     return tau
 
 
-def _first_stop(t: FloatArray, raw: FloatArray, pre_raw: FloatArray, i_trig: int, i_stop: int,
-                g: float, descent_reads_g: bool = True) -> int:
-    """The stop from a first velocity (bias from the pre-contact level, unit scale): where v, integrated
-    back from the end, first reaches 0 after the trigger. The detector's rest start can come early
-    when the last braking is weak (low gravity), which would put braking samples into the rest."""
-    level = float(np.median(pre_raw)) if pre_raw.size else 0.0
-    bias = level if abs(level) < 0.5 * g else level - g
-    if not descent_reads_g and raw.size - i_stop >= 20:
+def _descent_of(pre_raw: FloatArray, g: float) -> Descent:
+    """Free fall (reads about 0), a steady descent (about +g), or neither, from the median of the
+    samples before contact: nearer 0 than g is free fall. A short, noisy segment's median strays
+    (47 samples of 2.7 g noise: 5 m/s^2 is one sd), so below 0 it may stray by four of its sd."""
+    if pre_raw.size == 0:
+        return Descent.UNKNOWN
+    level = median(pre_raw)
+    se = 1.2533 * _robust_std(pre_raw) / math.sqrt(pre_raw.size)  # the median's standard error
+    if -0.5 * g - 4.0 * se < level < 0.5 * g:
+        return Descent.FREE_FALL
+    if abs(level - g) < 0.5 * g:
+        return Descent.STEADY
+    return Descent.UNKNOWN
+
+
+def _first_stop(t: FloatArray, raw: FloatArray, i_trig: int, i_stop: int,
+                descent_reads_g: bool = True) -> int:
+    """The stop from a first velocity, integrated back from the end against the level of the last
+    half of the detector's rest window (what rest reads, whatever the bias and the gain): where it
+    first reaches 0 after the trigger. The detector's rest start can come early when the last
+    braking is weak (low gravity), which would put braking samples into the rest; it is moved
+    only where the speed left there stands clear of that speed's noise."""
+    n_rest = raw.size - i_stop
+    if n_rest < 20 or (not descent_reads_g):
         # under water the descent need not read +g and the bias rests on the rest alone, which a
         # preliminary speed would need first: the detector's rest window is the rest
         return i_stop
-    cum = cumulative_trapezoid(raw - bias - g, t, initial=0.0)
+    tail = raw[i_stop + n_rest // 2:]
+    cum = cumulative_trapezoid(raw - float(np.mean(tail)), t, initial=0.0)
     v = cum[-1] - cum
     after = np.flatnonzero(v[i_trig:] <= 0.0)
-    return max(i_trig + int(after[0]), i_stop) if after.size else i_stop
+    j = max(i_trig + int(after[0]), i_stop) if after.size else i_stop
+    if j > i_stop:
+        noise = _robust_std(tail)
+        dt = float(t[-1] - t[i_stop]) / (n_rest - 1)
+        # the reference level's error over the rest, and the rest's own integrated noise
+        # (band-limited: about two samples per independent one)
+        sd = math.hypot(noise * math.sqrt(2.0 / tail.size) * float(t[-1] - t[i_stop]),
+                        noise * dt * math.sqrt(2.0 * n_rest))
+        if v[i_stop] < 2.0 * sd:
+            return i_stop
+    return j
 
 
 def _onset_guess(raw: FloatArray, i_trig: int, dt: float) -> int:
@@ -120,9 +148,37 @@ def _water_bias(pre_raw: FloatArray, rest_raw: FloatArray, g: float, n_skip: int
     return bias, float(np.mean(pre_raw)) - bias if pre_raw.size else g
 
 
+#: A gain read off the quiet segments further than this many sd from the stated one is not used:
+#: the rest is not the +g it should be (a tilted or still-settling probe, a hang).
+GAIN_OUTLIER_SD = 4.0
+#: The quiet segments' reading of the gain is no better than this (relative, 1 sd): the rest's
+#: first samples may still hold the last of the settling, the free fall's last the onset's first.
+GAIN_FLOOR = 0.003
+
+
+def _calibrated_gain(pre_raw: FloatArray, rest_raw: FloatArray, g: float, gain_sd: float,
+                     corr: float) -> tuple[float, float]:
+    """(gain, its 1 sd), both relative to the nominal: the stated gain (1 +- ``gain_sd``) combined,
+    by their variances, with what the quiet segments read, (rest mean - free-fall mean) / g. Its sd
+    is the two means' (white noise correlated over ``corr`` samples). A short or noisy quiet
+    segment leaves the stated gain almost as it was; a long quiet one measures it."""
+    if gain_sd <= 0.0 or pre_raw.size < 10 or rest_raw.size < 10:
+        return 1.0, gain_sd
+    meas = (float(np.mean(rest_raw)) - float(np.mean(pre_raw))) / g
+    var = corr * (_robust_std(pre_raw) ** 2 / pre_raw.size
+                  + _robust_std(rest_raw) ** 2 / rest_raw.size) / (g * g) + GAIN_FLOOR**2
+    prior = gain_sd * gain_sd
+    if not math.isfinite(meas) or abs(meas - 1.0) > GAIN_OUTLIER_SD * math.sqrt(prior + var):
+        return 1.0, gain_sd
+    w = prior / (prior + var)
+    return 1.0 + w * (meas - 1.0), math.sqrt(prior * var / (prior + var))
+
+
 def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
-            descent_reads_g: bool = True) -> MeasuredImpact:
-    """Correct, locate and integrate one impact. ``cone_length_m`` sizes the onset-fit window.
+            descent_reads_g: bool = True, gain_sd: float = 0.0) -> MeasuredImpact:
+    """Correct, locate and integrate one impact. ``cone_length_m`` sizes the onset-fit window;
+    ``gain_sd`` is the stated 1-sd relative uncertainty of the accelerometer's gain (0: exact),
+    which a free fall and a rest calibrate (:func:`_calibrated_gain`).
     ``descent_reads_g`` False (a drop through water): a steady descent need not be at its terminal
     speed yet, so it reads g - dv/dt, not exactly +g: the bias then comes from the rest alone (where
     there is one) and the descent's level is measured."""
@@ -139,30 +195,32 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     # only the last 50 ms before contact: earlier the probe may still have hung (+g) before release
     pre_end = max(i_onset - lead, 0)
     pre_raw = raw[max(pre_end - int(0.05 / dt), 0): pre_end]
-    i_stop = _first_stop(t, raw, pre_raw, i_trig, i_stop, g, descent_reads_g)
+    i_stop = _first_stop(t, raw, i_trig, i_stop, descent_reads_g)
     rest_raw = raw[i_stop + int(0.003 / dt):] if Flag.NO_REST not in flags else raw[:0]
     pre_med = float(np.median(pre_raw)) if pre_raw.size else math.nan
     rest_mean = float(np.mean(rest_raw)) if rest_raw.size >= 10 else math.nan
-    if math.isfinite(pre_med) and abs(pre_med) < 0.5 * g:
-        descent = Descent.FREE_FALL
-        # the scale is taken as calibrated: free fall (0) and rest (+g) both measure the bias
-        # (at low gravity the 1 g lever would make a scale estimate too noisy to use)
-        quiet = np.concatenate([pre_raw, rest_raw - g]) if math.isfinite(rest_mean) else pre_raw
-        bias, scale, pre_level = float(np.mean(quiet)), 1.0, 0.0
-    elif math.isfinite(pre_med) and abs(pre_med - g) < 0.5 * g:
-        descent = Descent.STEADY
+    descent = _descent_of(pre_raw, g)
+    corr = _correlation_samples(rest_raw if rest_raw.size > pre_raw.size else pre_raw)
+    scale, scale_sd = 1.0, gain_sd
+    if descent is Descent.FREE_FALL:
+        # free fall (0) and rest (+g) both measure the bias, and their difference the gain
+        if math.isfinite(rest_mean):
+            scale, scale_sd = _calibrated_gain(pre_raw, rest_raw, g, gain_sd, corr)
+            quiet = np.concatenate([pre_raw, rest_raw - g * scale])
+        else:
+            quiet = pre_raw
+        bias, pre_level = float(np.mean(quiet)), 0.0
+    elif descent is Descent.STEADY:
         quiet = np.concatenate([pre_raw, rest_raw])
-        bias, scale, pre_level = float(np.mean(quiet)) - g, 1.0, g
+        bias, pre_level = float(np.mean(quiet)) - g, g
         if not descent_reads_g and rest_raw.size >= 20:
             bias, pre_level = _water_bias(pre_raw, rest_raw, g, int(0.02 / dt))
     else:
-        descent = Descent.UNKNOWN
         bias = rest_mean - g if math.isfinite(rest_mean) else 0.0
-        scale, pre_level = 1.0, pre_med if math.isfinite(pre_med) else 0.0
+        pre_level = pre_med if math.isfinite(pre_med) else 0.0
     a = (raw - bias) / scale
     quiet_c = np.concatenate([(pre_raw - bias) / scale - pre_level, (rest_raw - bias) / scale - g])
     noise = _robust_std(quiet_c)
-    corr = _correlation_samples(rest_raw if rest_raw.size > pre_raw.size else pre_raw)
 
     # Velocity backwards from rest; positive down. dv/dt = g - a.
     cum = cumulative_trapezoid(a - g, t, initial=0.0)
@@ -230,6 +288,7 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
         peak_decel_g=float(np.max(soil_sf)) / G0_MPS2 if soil_sf.size else math.nan,
         bias_mps2=bias,
         scale=scale,
+        scale_sd=scale_sd,
         noise_mps2=noise,
         pre_level_mps2=pre_level,
         descent=descent,

@@ -70,7 +70,8 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
         flags.add(Flag.SATURATED)
         impact = dataclasses.replace(impact, accel_mps2=clip.accel_mps2)
     try:
-        m = measure(impact, g, probe.cone_length_m, descent_reads_g=not cfg.medium.water)
+        m = measure(impact, g, probe.cone_length_m, descent_reads_g=not cfg.medium.water,
+                    gain_sd=cfg.uncertainty.gain_rel)
     except (ValueError, IndexError, FloatingPointError):
         yield ImpactAnalysis(empty_report(impact, None, flags | {Flag.FIT_POOR}), None, None)
         return

@@ -60,10 +60,15 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
 
     for field_name, rel in (("friction_coefficient", unc.friction_rel), ("k0", unc.k0_rel)):
         if rel > 0:
-            alt_probe = dataclasses.replace(probe, **{field_name: getattr(probe, field_name) * (1 + rel)})
-            deltas.append(moved(invert(data, alt_probe, g, fit.law, cfg.rho0_kgm3, intervals=False,
-                                       start_beta=fit.beta, search_span=span, medium=cfg.medium)))
-    e = unc.gain_rel
+            # both ways (x (1 + sd) and / (1 + sd)): the properties do not move linearly with a
+            # 20 % change, and the larger of the two changes is what the constant can do
+            sides = []
+            for factor in (1 + rel, 1 / (1 + rel)):
+                alt_probe = dataclasses.replace(probe, **{field_name: getattr(probe, field_name) * factor})
+                sides.append(moved(invert(data, alt_probe, g, fit.law, cfg.rho0_kgm3, intervals=False,
+                                          start_beta=fit.beta, search_span=span, medium=cfg.medium)))
+            deltas.append(_larger(*sides))
+    e = m.scale_sd  # the gain's sd after the quiet segments' calibration
     if e > 0:
         # a gain off by one sd scales the whole measurement, to first order: the specific force,
         # and the speed and depth integrated from it
@@ -96,11 +101,21 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
     return out
 
 
+def _larger(*sides: dict[str, float]) -> dict[str, float]:
+    """Name by name, the largest magnitude of the changes (a failed refit's empty dict adds none)."""
+    out: dict[str, float] = {}
+    for d in sides:
+        for k, v in d.items():
+            if math.isfinite(v):
+                out[k] = max(out.get(k, 0.0), abs(v))
+    return out
+
+
 def with_kinematics(report: SoilReport, impact: Impact, m: MeasuredImpact, cfg: AnalysisConfig,
                      clipped_mps: float) -> SoilReport:
     """The report with 90 % intervals of the contact time, impact velocity and depth alone (where
     the soil fit failed: they do not rest on it), as :func:`with_constants` gives them."""
-    extra = _kinematic_sd(report, impact, m, clipped_mps, cfg.uncertainty.gain_rel)
+    extra = _kinematic_sd(report, impact, m, clipped_mps, m.scale_sd)
     values = {k: getattr(report, k) for k in extra}
     return dataclasses.replace(report, intervals=widen(report.intervals, values, extra))
 

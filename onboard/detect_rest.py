@@ -1,0 +1,65 @@
+"""The impact detector's test for rest (onboard.detect): where the probe reads +g, steadily,
+for a whole rest window (pure: arrays in, numbers out).
+
+Rest reads +g plus the sensor's bias. The quiet stream before the trigger shows that bias: free
+fall reads the bias itself, a hang or a steady descent +g plus it. At low gravity a bias of
+0.5 m/s^2 is a third of the Moon's g, so the rest is looked for around +g plus the bias, not +g.
+"""
+
+from __future__ import annotations
+
+import math
+from statistics import NormalDist
+
+import numpy as np
+from numpy.typing import NDArray
+
+from onboard.detect_config import DetectorConfig
+from onboard.units import G0_MPS2
+
+FloatArray = NDArray[np.float64]
+
+#: The largest bias the pre-trigger level may move the rest's centre by (m/s^2): item 6's
+#: envelope is +-0.5 m/s^2; past 1 m/s^2 the level is something else (a swing, a slope).
+MAX_BIAS_MPS2 = 1.0
+#: Per-sample tolerance: the chance that noise alone breaks a rest window anywhere in it.
+WINDOW_BREAK_P = 5e-4
+MIN_SAMPLE_SD = 4.5
+
+
+def rest_center_mps2(gravity_mps2: float, level_mps2: float) -> float:
+    """What rest reads (m/s^2): +g plus the bias the pre-trigger ``level_mps2`` shows (NaN: none)."""
+    g = gravity_mps2
+    if not math.isfinite(level_mps2):
+        return g
+    bias = level_mps2 if abs(level_mps2) < 0.5 * g else level_mps2 - g
+    return g + min(max(bias, -MAX_BIAS_MPS2), MAX_BIAS_MPS2)
+
+
+def sample_sd(n_win: int) -> float:
+    """Noise sd a rest sample may stray: the larger of MIN_SAMPLE_SD and the two-sided bound that
+    white noise passes with probability WINDOW_BREAK_P somewhere in ``n_win`` samples (a 30 ms
+    window at 50 kHz holds 1500)."""
+    return max(MIN_SAMPLE_SD, -NormalDist().inv_cdf(0.5 * WINDOW_BREAK_P / max(n_win, 1)))
+
+
+def rest_tolerances(config: DetectorConfig, noise_mps2: float, n_win: int) -> tuple[float, float]:
+    """(per-sample, window-mean) tolerances of rest around its centre, m/s^2. Each sample of a rest
+    window lies within the larger of ``rest_tol_g`` and :func:`sample_sd` noise rms, and the
+    window's mean within ``rest_tol_g`` (or the mean's own noise): on a noisy sensor single samples
+    stray, but a slow braking plateau still shows in the mean. At low gravity the last braking is
+    weak too: never accept more than half of g."""
+    g = config.gravity_mps2
+    base = min(config.rest_tol_g * G0_MPS2, 0.5 * g) if g > 0 else config.rest_tol_g * G0_MPS2
+    # band-limited noise: about a quarter of the window's samples are independent
+    mean_noise = 3.0 * noise_mps2 / math.sqrt(max(n_win / 4.0, 1.0))
+    return max(base, sample_sd(n_win) * noise_mps2), max(base, mean_noise)
+
+
+def rest_windows(run_a: FloatArray, n_win: int, center_mps2: float, tol_mean_mps2: float
+                 ) -> NDArray[np.intp]:
+    """Start indices of the windows of ``n_win`` samples of a rest-candidate run whose mean lies
+    within ``tol_mean_mps2`` of ``center_mps2``, ascending."""
+    cs = np.concatenate([[0.0], np.cumsum(run_a - center_mps2)])
+    means = (cs[n_win:] - cs[:-n_win]) / n_win
+    return np.flatnonzero(np.abs(means) <= tol_mean_mps2)
