@@ -40,14 +40,14 @@ def test_main_set_meets_the_targets() -> None:
     _, _, s = _run("main")
     assert s["n"] >= 100
     assert s["class_accuracy"] >= 0.95, s["class_confusion"]
-    # measured: v 0.21 %, z 0.32 %, rho_f 8.4 % / 0.03 %, sigma_c 1.9 %, phi 0.59 deg, grain 4.5 %
+    # measured: v 0.23 %, z 0.32 %, rho_f 8.6 % / 0.02 %, sigma_c 1.9 %, phi 0.53 deg, grain 4.5 %
     # (v and z read the gain off the quiet segments: exact here, so that only adds their noise)
-    assert s["v_rel"] <= _limit(0.005, 0.0021)
+    assert s["v_rel"] <= _limit(0.005, 0.0023)
     assert s["depth_rel"] <= _limit(0.005, 0.0032)
-    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.084)
-    assert s["rho_f_rel_given"] <= _limit(0.02, 0.0003)
+    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.086)
+    assert s["rho_f_rel_given"] <= _limit(0.02, 0.0002)
     assert s["sigma_c_rel"] <= _limit(0.10, 0.019)
-    assert s["phi_abs_deg"] <= _limit(2.0, 0.59)
+    assert s["phi_abs_deg"] <= _limit(2.0, 0.53)
     assert s["grain_rel"] <= _limit(0.15, 0.045)
     assert s["contact_within_tol"] >= 0.95  # measured 0.975
     for mode in ("unknown", "given"):
@@ -59,10 +59,10 @@ def test_constants_off_by_their_uncertainty() -> None:
     """mu and K0 each off by a lognormal 20 % draw in the probe file, the gain by a normal 1 %."""
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
-    # measured: v 0.69 %, z 0.65 %, rho_f 11.1 %, sigma_c 8.7 %, phi 4.1 deg
+    # measured: v 0.59 %, z 0.63 %, rho_f 11.1 %, sigma_c 7.9 %, phi 4.2 deg
     assert s["v_rel"] <= 0.01 and s["depth_rel"] <= 0.01
     assert s["rho_f_rel_unknown"] <= 0.20
-    assert s["sigma_c_rel"] <= _limit(0.20, 0.087)
+    assert s["sigma_c_rel"] <= _limit(0.20, 0.079)
     assert s["phi_abs_deg"] <= 5.0
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
     assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
@@ -79,7 +79,7 @@ def test_the_sensor_envelope_edges() -> None:
     for r in results:
         rep = r.get("unknown") or {}
         assert "no_rest" not in rep.get("flags", []) and rep.get("impact_velocity_mps"), r["id"]
-    # measured: contact 95.8 %, v 1.38 %, z 1.24 %, v's 90 % interval holds 79 % of the truths
+    # measured: contact 97.9 %, v 1.41 %, z 1.21 %, v's 90 % interval holds 79 % of the truths
     assert s["contact_within_tol"] >= 0.92
     assert s["v_rel"] <= 0.0175 and s["depth_rel"] <= 0.016
     assert s["coverage"]["unknown"]["impact_velocity_mps"]["coverage"] >= 0.70
@@ -94,7 +94,7 @@ def _oom(kind: str) -> list[tuple[dict[str, Any], dict[str, Any]]]:
 @pytest.mark.parametrize("kind", ["no_rest", "clipped", "rebound", "slow_onset"])
 def test_out_of_model_never_confidently_wrong(kind: str) -> None:
     """No rest at the end: no speed, depth or soil. A clipped peak: flagged, the speed interval
-    holds the truth, no soil properties. A rebound or a slow onset: the speed interval holds the
+    holds the truth and the speed is within 1 %, any soil property has its interval. A rebound or a slow onset: the speed interval holds the
     truth and the depth is within 10 % (a slow onset's contact comes out late: o14 reads 8.6 %
     short, outside its interval; docs/analysis.md lists it as a known limit)."""
     cases = _oom(kind)
@@ -107,7 +107,11 @@ def test_out_of_model_never_confidently_wrong(kind: str) -> None:
         lo, hi = iv["impact_velocity_mps"]
         assert lo <= t["v0_mps"] <= hi, (t["id"], lo, t["v0_mps"], hi)
         if kind == "clipped":
-            assert "saturated" in rep["flags"] and rep.get("rho_f_kgm3") is None
+            # the peak is filled with what the fit reads there (measured: within 0.1 %)
+            assert "saturated" in rep["flags"]
+            assert math.isclose(v, t["v0_mps"], rel_tol=0.01), (t["id"], v, t["v0_mps"])
+            for name in ("rho_f_kgm3", "rho0_kgm3", "beta"):  # a soil comes with its interval
+                assert rep.get(name) is None or name in iv, (t["id"], name)
         else:
             assert math.isclose(rep["penetration_depth_m"], t["depth_m"], rel_tol=0.10), t["id"]
         if kind == "rebound":

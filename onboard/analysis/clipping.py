@@ -27,11 +27,16 @@ class Clipping:
     accel_mps2: FloatArray
     added_mps: float
     rail_area_mps: float = 0.0
+    #: the fill's own 1 sd (m/s) where a fitted model made it (None: the parabola's)
+    model_sd_mps: float | None = None
 
     @property
     def velocity_sd_mps(self) -> float:
-        """1 sd of the speed the clipping hides: the filled area, and at least half the area under
-        the rail (a long pinned run hides a peak of unknown height, not a parabola's cap)."""
+        """1 sd of the speed the clipping hides. A parabola's fill: the filled area, and at least
+        half the area under the rail (a long pinned run hides a peak of unknown height, not a
+        parabola's cap). A fitted model's fill: its own sd."""
+        if self.model_sd_mps is not None:
+            return self.model_sd_mps
         return max(self.added_mps, 0.5 * self.rail_area_mps)
 
     @property
@@ -97,3 +102,20 @@ def fill_clipped(t_s: FloatArray, raw: FloatArray, runs: list[tuple[int, int]]) 
         added += float(np.sum(np.abs(est - rail))) * dt
         rail_area += abs(float(rail)) * (i1 - i0) * dt
     return Clipping(tuple(runs), a, added, rail_area)
+
+
+def refill(t_s: FloatArray, raw: FloatArray, clip: Clipping, model_raw: FloatArray,
+           sd_share: float) -> Clipping:
+    """The pinned runs of ``raw`` (the reading as the ADC gave it) filled with ``model_raw`` (a
+    fitted model's reading at the same samples, in the same units), never below the rail. The
+    fill's sd is ``sd_share`` of the area it adds above the rail."""
+    a = clip.accel_mps2.copy()
+    dt = float(np.median(np.diff(t_s))) if t_s.size > 2 else 0.0
+    added = 0.0
+    for i0, i1 in clip.runs:
+        rail = raw[i0]
+        est = model_raw[i0:i1]
+        est = np.maximum(est, rail) if rail > 0 else np.minimum(est, rail)
+        a[i0:i1] = est
+        added += float(np.sum(np.abs(est - rail))) * dt
+    return Clipping(clip.runs, a, added, clip.rail_area_mps, sd_share * added)

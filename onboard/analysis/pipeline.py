@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from onboard.analysis.classify import MIN_SPIKES, classify
-from onboard.analysis.clipping import Clipping, fill_clipped, pinned_runs
+from onboard.analysis.clipping import Clipping, fill_clipped, pinned_runs, refill
 from onboard.analysis.config import AnalysisConfig
 from onboard.analysis.fitdata import FitData, prepare
 from onboard.analysis.inversion import (
@@ -32,6 +32,7 @@ from onboard.analysis.layers import (
     fit_two_layers,
     misfit_statistic,
 )
+from onboard.analysis.model_curve import model_curve
 from onboard.analysis.refits import with_constants, with_kinematics
 from onboard.analysis.reporting import (
     build_report,
@@ -43,7 +44,7 @@ from onboard.analysis.spikes import Spikes, find_spikes
 from onboard.analysis.water import water_soil_accel
 from onboard.detect import DetectorConfig, detect_impacts
 from onboard.impact import Flag, Impact
-from onboard.physics import Soil, force_basis, simulate
+from onboard.physics import Soil, simulate
 from onboard.report import SoilReport
 from onboard.units import G0_MPS2
 
@@ -64,6 +65,7 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     class may differ). An impact that cannot be analysed gives its one (final) analysis at once."""
     probe, g = cfg.probe, cfg.gravity_mps2
     flags: set[Flag] = set(impact.flags)
+    raw0 = impact.accel_mps2  # as the ADC gave it (the pinned samples at the rail)
     clip = fill_clipped(impact.t_s, impact.accel_mps2,
                         pinned_runs(impact.accel_mps2, cfg.full_scale_mps2))
     if clip.clipped:
@@ -146,11 +148,16 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     quick = fits[cls.law]
     start = quick.beta if cfg.rho0_kgm3 is None and math.isfinite(quick.beta) else None
     fit = invert(data, probe, g, cls.law, cfg.rho0_kgm3, start_beta=start, medium=med)
+    if clip.clipped and fit.success:
+        grains = spikes.mask if spikes.count >= MIN_SPIKES else None
+        impact, m, fit, data, clip = _refilled(raw0, impact, m, fit, data, clip, cfg, grains)
+        soil_a = _soil_accel(m, cfg)
     report = build_report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
     if layered is not None:
         report = dataclasses.replace(report, layers=[x.as_dict() for x in layered.layers])
     if fit.success:
-        report = with_constants(report, impact, m, fit, data, cfg, clip.velocity_sd_mps)
+        report = with_constants(report, impact, m, fit, data, cfg, clip.velocity_sd_mps,
+                                _clip_time(clip, impact.t_s, m))
     elif cfg.medium.water:  # the mudline, speed and depth keep their uncertainty without a soil fit
         report = with_kinematics(report, impact, m, cfg, clip.velocity_sd_mps)
     resim = model_fit(report, cfg, kin) if cfg.resimulate and fit.success else None
@@ -174,6 +181,53 @@ SMOOTH_LAWS = (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE)
 def _best_fit(fits: dict[StrengthLaw, InversionResult]) -> InversionResult:
     """The fit of least chi2 (a failed one, chi2 NaN, last)."""
     return min(fits.values(), key=lambda f: f.chi2 if math.isfinite(f.chi2) else math.inf)
+
+
+#: Rounds of a clipped peak filled by the fitted model (each: fill, kinematics, fit).
+CLIP_REFILLS = 4
+#: The model's fill of a clipped peak is known to this share of the area it adds (1 sd).
+CLIP_MODEL_SD_SHARE = 0.25
+
+
+def _refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: InversionResult,
+              data: FitData, clip: Clipping, cfg: AnalysisConfig,
+              grains: NDArray[np.bool_] | None
+              ) -> tuple[Impact, MeasuredImpact, InversionResult, FitData, Clipping]:
+    """A clipped peak filled with what the fit, made on the samples clear of it, reads there
+    (never below the rail), then the kinematics and the fit again, until the speed settles: the
+    fill is the model's, no longer a parabola's guess. ``grains`` (on ``m``'s grid) stay out of
+    the fits. Returns the last round that fitted."""
+    probe, g, water = cfg.probe, cfg.gravity_mps2, cfg.medium.water
+    kin0 = m.kinematics
+    for _ in range(CLIP_REFILLS):
+        kin, soil_a = m.kinematics, _soil_accel(m, cfg)
+        other = kin.accel_mps2 - soil_a  # the reading's share that is not the soil's
+        curve = model_curve(fit, kin.depth_m, kin.v_mps, kin.t_s, soil_a, cfg,
+                            other if water else None) + other
+        model_raw = np.interp(impact.t_s, kin.t_s + m.t_contact_s, curve) * m.scale + m.bias_mps2
+        new_clip = refill(impact.t_s, raw0, clip, model_raw, CLIP_MODEL_SD_SHARE)
+        new_imp = dataclasses.replace(impact, accel_mps2=new_clip.accel_mps2)
+        try:
+            m2 = measure(new_imp, g, probe.cone_length_m, descent_reads_g=not water,
+                         gain_sd=cfg.uncertainty.gain_rel)
+        except (ValueError, IndexError, FloatingPointError):
+            break
+        kin2, soil2 = m2.kinematics, _soil_accel(m2, cfg)
+        mask = _on_grid(new_clip, impact.t_s, m2)
+        if grains is not None:
+            mask = mask | (np.interp(kin2.t_s, kin0.t_s, grains.astype(float)) > 0.5) \
+                if mask is not None else np.interp(kin2.t_s, kin0.t_s, grains.astype(float)) > 0.5
+        data2 = prepare(kin2, probe, soil2, exclude=mask,
+                        fluid_mps2=kin2.accel_mps2 - soil2 if water else None)
+        start = fit.beta if cfg.rho0_kgm3 is None else None
+        fit2 = invert(data2, probe, g, fit.law, cfg.rho0_kgm3, start_beta=start, medium=cfg.medium)
+        if not fit2.success:
+            break
+        settled = abs(m2.impact_velocity_mps - m.impact_velocity_mps) < 1e-3 * m2.impact_velocity_mps
+        impact, m, fit, data, clip = new_imp, m2, fit2, data2, new_clip
+        if settled:
+            break
+    return impact, m, fit, data, clip
 
 
 def _preliminary(impact: Impact, m: MeasuredImpact, data: FitData, cfg: AnalysisConfig,
@@ -242,6 +296,12 @@ def _soil_accel(m: MeasuredImpact, cfg: AnalysisConfig) -> FloatArray:
     return kin.accel_mps2 - m.pre_level_mps2 * (kin.v_mps / m.impact_velocity_mps) ** 2
 
 
+def _clip_time(clip: Clipping, t_s: FloatArray, m: MeasuredImpact) -> float | None:
+    """The middle of the clipped samples, as time from contact (s), or None."""
+    mask = _on_grid(clip, t_s, m)
+    return float(np.mean(m.kinematics.t_s[mask])) if mask is not None and mask.any() else None
+
+
 def _on_grid(clip: Clipping, t_s: FloatArray, m: MeasuredImpact) -> NDArray[np.bool_] | None:
     """The clipped samples as a mask on the kinematics grid (time from contact), or None."""
     if not clip.clipped:
@@ -261,21 +321,9 @@ def _spikes_of(both: InversionResult, t: FloatArray, z: FloatArray, v: FloatArra
     where the ADC clipped: the filled peak is a guess)."""
     if not math.isfinite(both.beta):
         return Spikes(np.zeros(0), np.zeros(0), math.inf, 0.0)
-    x = np.array([both.rho_f_kgm3, both.sigma_c_pa, (both.rho0_kgm3 - cfg.medium.overburden_offset_kgm3)
-                  * math.tan(math.radians(both.phi_deg))])
     zz = z - both.contact_shift_m
-    g = cfg.gravity_mps2
-    # the added-mass term takes dv/dt from a smoothed trace, then from the model itself: with the
-    # measured one the noise would come back amplified by the added mass (and hide small grains)
-    dt = float(np.median(np.diff(t))) if t.size > 2 else 1e-4
-    w = max(1, int(round(0.001 / dt)))
-    a_s = np.convolve(soil_a, np.ones(w) / w, mode="same") if soil_a.size > w else soil_a
-    if fluid is None:
-        model = force_basis(zz, v, g - a_s, cfg.probe, both.beta, g) @ x / cfg.probe.mass_kg
-        model = force_basis(zz, v, g - model, cfg.probe, both.beta, g) @ x / cfg.probe.mass_kg
-    else:  # under water dv/dt = g - (soil + water shares)
-        model = force_basis(zz, v, g - a_s - fluid, cfg.probe, both.beta, g) @ x / cfg.probe.mass_kg
-        model = force_basis(zz, v, g - model - fluid, cfg.probe, both.beta, g) @ x / cfg.probe.mass_kg
+    model = model_curve(both, z, v, t, soil_a, cfg, fluid)
+    w = max(1, int(round(0.001 / (float(np.median(np.diff(t))) if t.size > 2 else 1e-4))))
     resid = soil_a - model
     if clipped is not None:
         near = np.convolve(clipped.astype(float), np.ones(2 * w + 1), mode="same") > 0

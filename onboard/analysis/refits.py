@@ -41,10 +41,12 @@ def _fit_values(fit: InversionResult) -> dict[str, float]:
 
 
 def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: InversionResult,
-                    data: FitData, cfg: AnalysisConfig, clipped_mps: float) -> SoilReport:
+                    data: FitData, cfg: AnalysisConfig, clipped_mps: float,
+                    clip_t_s: float | None = None) -> SoilReport:
     """Widen the intervals for mu, K0 and the gain known only to their stated sd, and give the
     kinematics (impact velocity, depth, contact time) intervals of their own; a clipped peak's
-    filled area (m/s) widens the speed and depth by as much."""
+    hidden area (``clipped_mps``, 1 sd, at ``clip_t_s`` from contact) widens the speed and depth by
+    as much, and the soil's properties by what two more refits with it moved either way show."""
     unc, probe, g = cfg.uncertainty, cfg.probe, cfg.gravity_mps2
     # the same quick refit with the constants as given is the base each change is measured from
     # (the quick and the full fit differ by their search tolerance, which is not a constant's effect)
@@ -77,6 +79,15 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
                      data.fluid_mps2 * (1 + e) if data.fluid_mps2 is not None else None)
         deltas.append(moved(invert(d2, probe, g, fit.law, cfg.rho0_kgm3, intervals=False,
                                    start_beta=fit.beta, search_span=span, medium=cfg.medium)))
+    clip_ok = True
+    if clipped_mps > 0 and clip_t_s is not None:
+        # the area the clipping hides is known to clipped_mps (1 sd): the speed before the clip,
+        # and the depth it carries, moved by it either way (the larger change of each property)
+        both = [moved(invert(_clip_shifted(data, sign * clipped_mps, clip_t_s), probe, g, fit.law,
+                             cfg.rho0_kgm3, intervals=False, start_beta=fit.beta,
+                             search_span=span, medium=cfg.medium)) for sign in (1.0, -1.0)]
+        clip_ok = all(both)
+        deltas.append(_larger(*both))
     extra = combine_sd(*deltas)
     if fit.law is StrengthLaw.FRICTIONAL:
         extra.pop("sigma_c_pa", None)
@@ -95,10 +106,20 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
             if e_iv is not None:
                 iv[key] = list(e_iv)
     out = dataclasses.replace(report, intervals=iv)
-    if clipped_mps > UNTRUSTED_CLIP_SHARE * m.impact_velocity_mps:
-        # the clipped peak hides too much of the speed for the soil's properties to mean anything
+    if clipped_mps > UNTRUSTED_CLIP_SHARE * m.impact_velocity_mps and not clip_ok:
+        # the clipped peak hides too much of the speed, and the fit cannot say how far that moves
+        # the soil's properties: they mean nothing
         return without_soil(out)
     return out
+
+
+def _clip_shifted(data: FitData, dv_mps: float, clip_t_s: float) -> FitData:
+    """The fit points with ``dv_mps`` more (or less) area in a clipped peak at ``clip_t_s`` (time
+    from contact): the speed before it higher by as much, the depth after it by dv x clip_t_s."""
+    before = data.t_s < clip_t_s
+    v = data.v_mps + dv_mps * before
+    z = data.depth_m + dv_mps * np.minimum(data.t_s, clip_t_s)
+    return FitData(data.t_s, z, v, data.accel_mps2, data.weight, data.a_smooth_mps2, data.fluid_mps2)
 
 
 def _larger(*sides: dict[str, float]) -> dict[str, float]:
