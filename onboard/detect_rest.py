@@ -1,9 +1,9 @@
 """The impact detector's test for rest (onboard.detect): where the probe reads +g, steadily,
 for a whole rest window (pure: arrays in, numbers out).
 
-Rest reads +g plus the sensor's bias. The quiet stream before the trigger shows that bias: free
-fall reads the bias itself, a hang or a steady descent +g plus it. At low gravity a bias of
-0.5 m/s^2 is a third of the Moon's g, so the rest is looked for around +g plus the bias, not +g.
+Rest reads +g plus the sensor's bias. A free fall before the trigger reads the bias itself. At
+low gravity a bias of 0.5 m/s^2 is a third of the Moon's g, so after a free fall the rest is
+looked for around +g plus the bias, not +g.
 """
 
 from __future__ import annotations
@@ -28,12 +28,13 @@ MIN_SAMPLE_SD = 4.5
 
 
 def rest_center_mps2(gravity_mps2: float, level_mps2: float) -> float:
-    """What rest reads (m/s^2): +g plus the bias the pre-trigger ``level_mps2`` shows (NaN: none)."""
+    """What rest reads (m/s^2): +g plus the bias a free fall's pre-trigger ``level_mps2`` shows.
+    After a hang or a steady descent (a level near +g) the centre stays +g: a descent short of
+    its terminal speed reads g - dv/dt, not g plus the bias. NaN: no level, +g."""
     g = gravity_mps2
-    if not math.isfinite(level_mps2):
+    if not (math.isfinite(level_mps2) and abs(level_mps2) < 0.5 * g):
         return g
-    bias = level_mps2 if abs(level_mps2) < 0.5 * g else level_mps2 - g
-    return g + min(max(bias, -MAX_BIAS_MPS2), MAX_BIAS_MPS2)
+    return g + min(max(level_mps2, -MAX_BIAS_MPS2), MAX_BIAS_MPS2)
 
 
 def sample_sd(n_win: int) -> float:

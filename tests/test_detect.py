@@ -157,7 +157,7 @@ def test_rest_is_found_around_plus_g_and_the_bias_on_the_moon() -> None:
 def test_rest_centre_and_sample_bound() -> None:
     from onboard.detect_rest import rest_center_mps2, sample_sd
     assert rest_center_mps2(1.625, 0.49) == pytest.approx(1.625 + 0.49)  # free fall: the bias
-    assert rest_center_mps2(9.81, 9.81 + 0.3) == pytest.approx(9.81 + 0.3)  # hanging: g + bias
+    assert rest_center_mps2(9.81, 9.81 - 0.3) == 9.81  # a hang or a descent: +g
     assert rest_center_mps2(9.81, 3.0) == pytest.approx(9.81 + 1.0)  # at most 1 m/s^2 moved
     assert rest_center_mps2(9.81, float("nan")) == 9.81
     assert sample_sd(10) == 4.5 and 4.9 < sample_sd(1500) < 5.3
