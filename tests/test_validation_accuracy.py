@@ -94,9 +94,8 @@ def _oom(kind: str) -> list[tuple[dict[str, Any], dict[str, Any]]]:
 @pytest.mark.parametrize("kind", ["no_rest", "clipped", "rebound", "slow_onset"])
 def test_out_of_model_never_confidently_wrong(kind: str) -> None:
     """No rest at the end: no speed, depth or soil. A clipped peak: flagged, the speed interval
-    holds the truth and the speed is within 1 %, any soil property has its interval. A rebound or a slow onset: the speed interval holds the
-    truth and the depth is within 10 % (a slow onset's contact comes out late: o14 reads 8.6 %
-    short, outside its interval; docs/analysis.md lists it as a known limit)."""
+    holds the truth and the speed is within 1 %, any soil property has its interval. A rebound
+    or a slow onset: the speed interval holds the truth and the depth is within 10 %."""
     cases = _oom(kind)
     assert len(cases) >= 3
     for rep, t in cases:
