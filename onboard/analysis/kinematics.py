@@ -154,6 +154,9 @@ GAIN_OUTLIER_SD = 4.0
 #: The quiet segments' reading of the gain is no better than this (relative, 1 sd): the rest's
 #: first samples may still hold the last of the settling, the free fall's last the onset's first.
 GAIN_FLOOR = 0.003
+#: ... and is used only where its sd is at most this share of the stated one: a reading about as
+#: uncertain as the stated gain would trade a known gain for a noisier one.
+GAIN_MIN_GAIN = 1.0
 
 
 def _calibrated_gain(pre_raw: FloatArray, rest_raw: FloatArray, g: float, gain_sd: float,
@@ -170,6 +173,8 @@ def _calibrated_gain(pre_raw: FloatArray, rest_raw: FloatArray, g: float, gain_s
     prior = gain_sd * gain_sd
     if not math.isfinite(meas) or abs(meas - 1.0) > GAIN_OUTLIER_SD * math.sqrt(prior + var):
         return 1.0, gain_sd
+    if var > (GAIN_MIN_GAIN * gain_sd) ** 2:
+        return 1.0, gain_sd  # too short or noisy a reading to improve on the stated gain
     w = prior / (prior + var)
     return 1.0 + w * (meas - 1.0), math.sqrt(prior * var / (prior + var))
 
