@@ -49,7 +49,7 @@ def test_main_set_meets_the_targets() -> None:
     assert s["sigma_c_rel"] <= _limit(0.10, 0.017)
     assert s["phi_abs_deg"] <= _limit(2.0, 0.56)
     assert s["grain_rel"] <= _limit(0.15, 0.042)
-    assert s["contact_within_tol"] >= 0.95  # measured 0.967
+    assert s["contact_within_tol"] >= 0.95  # measured 0.975
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
     assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
     # rho0 given: the intervals still carry mu's and K0's stated 20 % (exact here), so they

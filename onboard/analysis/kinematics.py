@@ -240,6 +240,11 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     pre_noise = _robust_std((pre_raw - bias) / scale)
     # the smooth onset, grain spikes left out of its fit
     onset = robust_onset(t, a, pre_level, t_lo, t_trig, t_end, max(pre_noise, 1e-9))
+    if onset is None:
+        # a grain's pulse took most of the window's rise: twice the window leaves more smooth
+        # rise to fit around it (the cone is still entering)
+        t_end2 = max(t_on + 0.8 * burial_s, t_trig + 10 * dt)
+        onset = robust_onset(t, a, pre_level, t_lo, t_trig, t_end2, max(pre_noise, 1e-9))
     if onset is not None:
         t_c, _, t_c_sd = onset
     else:
