@@ -49,7 +49,7 @@ def test_main_set_meets_the_targets() -> None:
     assert s["sigma_c_rel"] <= _limit(0.10, 0.017)
     assert s["phi_abs_deg"] <= _limit(2.0, 0.56)
     assert s["grain_rel"] <= _limit(0.15, 0.042)
-    assert s["contact_within_tol"] >= 0.95  # measured 0.975
+    assert s["contact_within_tol"] >= 0.96  # measured 0.983
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
     assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
     # rho0 given: the intervals still carry mu's and K0's stated 20 % (exact here), so they
@@ -81,8 +81,8 @@ def test_the_sensor_envelope_edges() -> None:
     for r in results:
         rep = r.get("unknown") or {}
         assert "no_rest" not in rep.get("flags", []) and rep.get("impact_velocity_mps"), r["id"]
-    # measured: contact 95.8 %, v 1.47 %, z 1.26 %, v's 90 % interval holds 75 % of the truths
-    assert s["contact_within_tol"] >= 0.92
+    # measured: contact 100 %, v 1.47 %, z 1.26 %, v's 90 % interval holds 75 % of the truths
+    assert s["contact_within_tol"] >= 0.95
     assert s["v_rel"] <= 0.018 and s["depth_rel"] <= 0.016
     assert s["coverage"]["unknown"]["impact_velocity_mps"]["coverage"] >= 0.70
 

@@ -161,6 +161,7 @@ SPIKE_SD = 4.0
 #: share of the samples after the contact is left to fit.
 HOLDS_SD = 6.0
 MIN_KEPT = 0.5
+MIN_KEPT_SAMPLES, MIN_KEPT_MANY = 16, 0.3
 
 
 def robust_onset(t: FloatArray, a: FloatArray, level: float, t_lo: float, t_hi: float,
@@ -172,20 +173,23 @@ def robust_onset(t: FloatArray, a: FloatArray, level: float, t_lo: float, t_hi: 
     keep = np.ones(t.size, dtype=bool)
     fit = fit_onset(t, a, level, t_lo, t_hi, t_end, noise)
     for _ in range(3):
-        if fit[1] <= HOLDS_SD * noise:
-            break
         m = (t >= t_lo) & (t <= t_end) & keep
         tau = np.clip(t[m] - fit[0], 0.0, None)
         basis = np.column_stack([tau**2, tau**3, tau**4])
         coef, *_ = np.linalg.lstsq(basis, a[m] - level, rcond=None)
         high = np.zeros(t.size, dtype=bool)
         high[np.flatnonzero(m)] = (a[m] - level - basis @ coef) > SPIKE_SD * noise
-        if not high.any():
+        # a fit that holds goes on only past a pulse (two samples in a row standing out): the
+        # free quartic can bend to one and put the contact late
+        if not high.any() or (fit[1] <= HOLDS_SD * noise and not bool((high[1:] & high[:-1]).any())):
             break
         # a pulse's neighbours go too (a grain's force spreads over the anti-alias filter)
         keep &= ~(high | np.roll(high, 1) | np.roll(high, -1) | np.roll(high, 2) | np.roll(high, -2))
         fit = fit_onset(t, a, level, t_lo, t_hi, t_end, noise, keep)
     after = (t >= fit[0]) & (t <= t_end)
     # most of the rise must be left to fit: where the spikes were most of it, no onset is seen
-    kept = float(np.count_nonzero(after & keep)) / max(float(np.count_nonzero(after)), 1.0)
-    return fit if fit[1] <= HOLDS_SD * noise and kept >= MIN_KEPT else None
+    # (or, in a window long enough to hold several pulses, enough of it between them)
+    n_kept = float(np.count_nonzero(after & keep))
+    kept = n_kept / max(float(np.count_nonzero(after)), 1.0)
+    enough = kept >= MIN_KEPT or (n_kept >= MIN_KEPT_SAMPLES and kept >= MIN_KEPT_MANY)
+    return fit if fit[1] <= HOLDS_SD * noise and enough else None
