@@ -25,6 +25,8 @@ MAX_BIAS_MPS2 = 1.0
 #: Per-sample tolerance: the chance that noise alone breaks a rest window anywhere in it.
 WINDOW_BREAK_P = 5e-4
 MIN_SAMPLE_SD = 4.5
+#: The least change between a rest window's halves (g) that is taken for a trend, not rest.
+TREND_G = 0.05
 
 
 def rest_center_mps2(gravity_mps2: float, level_mps2: float) -> float:
@@ -44,23 +46,35 @@ def sample_sd(n_win: int) -> float:
     return max(MIN_SAMPLE_SD, -NormalDist().inv_cdf(0.5 * WINDOW_BREAK_P / max(n_win, 1)))
 
 
-def rest_tolerances(config: DetectorConfig, noise_mps2: float, n_win: int) -> tuple[float, float]:
-    """(per-sample, window-mean) tolerances of rest around its centre, m/s^2. Each sample of a rest
-    window lies within the larger of ``rest_tol_g`` and :func:`sample_sd` noise rms, and the
-    window's mean within ``rest_tol_g`` (or the mean's own noise): on a noisy sensor single samples
-    stray, but a slow braking plateau still shows in the mean. At low gravity the last braking is
-    weak too: never accept more than half of g."""
+def rest_tolerances(config: DetectorConfig, noise_mps2: float, n_win: int
+                    ) -> tuple[float, float, float]:
+    """(per-sample, window-mean, trend) tolerances of rest around its centre, m/s^2. Each sample
+    of a rest window lies within the larger of ``rest_tol_g`` and :func:`sample_sd` noise rms,
+    and the window's mean within ``rest_tol_g`` (or the mean's own noise): on a noisy sensor
+    single samples stray, but a slow braking plateau still shows in the mean. At low gravity the
+    last braking is weak too: never accept more than half of g. The trend: the window's two
+    halves' means differ by at most the larger of TREND_G and 4 sd of that difference. A probe
+    sliding through a weak layer at about constant speed reads +g too, but its reading climbs
+    as the layer's strength grows with depth; a rest's does not."""
     g = config.gravity_mps2
     base = min(config.rest_tol_g * G0_MPS2, 0.5 * g) if g > 0 else config.rest_tol_g * G0_MPS2
     # band-limited noise: about a quarter of the window's samples are independent
-    mean_noise = 3.0 * noise_mps2 / math.sqrt(max(n_win / 4.0, 1.0))
-    return max(base, sample_sd(n_win) * noise_mps2), max(base, mean_noise)
+    independent = max(n_win / 4.0, 1.0)
+    mean_noise = 3.0 * noise_mps2 / math.sqrt(independent)
+    trend_noise = 4.0 * noise_mps2 * 2.0 / math.sqrt(independent)  # two halves: sd x sqrt(2 x 2)
+    return (max(base, sample_sd(n_win) * noise_mps2), max(base, mean_noise),
+            max(TREND_G * G0_MPS2, trend_noise))
 
 
-def rest_windows(run_a: FloatArray, n_win: int, center_mps2: float, tol_mean_mps2: float
-                 ) -> NDArray[np.intp]:
+def rest_windows(run_a: FloatArray, n_win: int, center_mps2: float, tol_mean_mps2: float,
+                 tol_trend_mps2: float = math.inf) -> NDArray[np.intp]:
     """Start indices of the windows of ``n_win`` samples of a rest-candidate run whose mean lies
-    within ``tol_mean_mps2`` of ``center_mps2``, ascending."""
+    within ``tol_mean_mps2`` of ``center_mps2`` and whose halves' means differ by at most
+    ``tol_trend_mps2``, ascending."""
     cs = np.concatenate([[0.0], np.cumsum(run_a - center_mps2)])
     means = (cs[n_win:] - cs[:-n_win]) / n_win
-    return np.flatnonzero(np.abs(means) <= tol_mean_mps2)
+    h = n_win // 2
+    first = (cs[h:h + means.size] - cs[:means.size]) / h if h else means
+    second = (cs[n_win:] - cs[h:h + means.size]) / (n_win - h)
+    return np.flatnonzero((np.abs(means) <= tol_mean_mps2)
+                          & (np.abs(second - first) <= tol_trend_mps2))

@@ -161,3 +161,28 @@ def test_rest_centre_and_sample_bound() -> None:
     assert rest_center_mps2(9.81, 3.0) == pytest.approx(9.81 + 1.0)  # at most 1 m/s^2 moved
     assert rest_center_mps2(9.81, float("nan")) == 9.81
     assert sample_sd(10) == 4.5 and 4.9 < sample_sd(1500) < 5.3
+
+
+def test_a_slide_through_a_weak_layer_is_not_rest() -> None:
+    """Clay over a soft sand (validation/set o01): through the sand the probe slides at about
+    constant speed and reads about +g for over 100 ms, but the reading climbs as the sand's
+    strength grows with depth: no rest window passes the trend test until the probe stops."""
+    import json
+    from pathlib import Path
+
+    from onboard.tracefile import read_trace_csv
+    d = Path(__file__).resolve().parents[1] / "validation" / "set"
+    truth = json.loads((d / "o01.json").read_text())
+    t, a = read_trace_csv(d / "o01.csv")
+    (imp,) = detect_impacts(t, a, DetectorConfig(gravity_mps2=truth["gravity_mps2"]))
+    assert abs(imp.t_s[imp.i_stop] - truth["t_stop_s"]) < 0.005  # it closed at 0.072 s before
+
+
+def test_a_rest_has_no_trend() -> None:
+    from onboard.detect_rest import rest_windows
+    rng = np.random.default_rng(1)
+    flat = 9.81 + 0.1 * rng.standard_normal(300)
+    ramp = flat + np.linspace(-0.5, 0.5, 300)  # 1 m/s^2 over the window, mean still +g
+    assert rest_windows(flat, 300, 9.81, 0.3, 0.49).size == 1
+    assert rest_windows(ramp, 300, 9.81, 0.3, 0.49).size == 0
+    assert rest_windows(ramp, 300, 9.81, 0.3).size == 1  # without the trend test it passed
