@@ -160,7 +160,7 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
                                 _clip_time(clip, impact.t_s, m))
     elif cfg.medium.water:  # the mudline, speed and depth keep their uncertainty without a soil fit
         report = with_kinematics(report, impact, m, cfg, clip.velocity_sd_mps)
-    resim = model_fit(report, cfg, kin) if cfg.resimulate and fit.success else None
+    resim = model_fit(report, cfg, m.kinematics) if cfg.resimulate and fit.success else None
     yield ImpactAnalysis(report, kin, resim)
 
 
