@@ -52,8 +52,8 @@ def rest_tolerances(config: DetectorConfig, noise_mps2: float, n_win: int
     of a rest window lies within the larger of ``rest_tol_g`` and :func:`sample_sd` noise rms,
     and the window's mean within ``rest_tol_g`` (or the mean's own noise): on a noisy sensor
     single samples stray, but a slow braking plateau still shows in the mean. At low gravity the
-    last braking is weak too: never accept more than half of g. The trend: the window's two
-    halves' means differ by at most the larger of TREND_G and 4 sd of that difference. A probe
+    last braking is weak too: never accept more than half of g. The trend: the window's second
+    half's mean exceeds the first's by at most the larger of TREND_G and 4 sd of that difference. A probe
     sliding through a weak layer at about constant speed reads +g too, but its reading climbs
     as the layer's strength grows with depth; a rest's does not."""
     g = config.gravity_mps2
@@ -69,12 +69,13 @@ def rest_tolerances(config: DetectorConfig, noise_mps2: float, n_win: int
 def rest_windows(run_a: FloatArray, n_win: int, center_mps2: float, tol_mean_mps2: float,
                  tol_trend_mps2: float = math.inf) -> NDArray[np.intp]:
     """Start indices of the windows of ``n_win`` samples of a rest-candidate run whose mean lies
-    within ``tol_mean_mps2`` of ``center_mps2`` and whose halves' means differ by at most
-    ``tol_trend_mps2``, ascending."""
+    within ``tol_mean_mps2`` of ``center_mps2`` and whose second half's mean exceeds the first's
+    by at most ``tol_trend_mps2``, ascending."""
     cs = np.concatenate([[0.0], np.cumsum(run_a - center_mps2)])
     means = (cs[n_win:] - cs[:-n_win]) / n_win
     h = n_win // 2
     first = (cs[h:h + means.size] - cs[:means.size]) / h if h else means
     second = (cs[n_win:] - cs[h:h + means.size]) / (n_win - h)
-    return np.flatnonzero((np.abs(means) <= tol_mean_mps2)
-                          & (np.abs(second - first) <= tol_trend_mps2))
+    # one-sided: a slide reads ever more as the layer strengthens; a probe settling, rocking or
+    # toppling over (its axial reading falls as cos tilt) is no slide
+    return np.flatnonzero((np.abs(means) <= tol_mean_mps2) & (second - first <= tol_trend_mps2))

@@ -186,3 +186,4 @@ def test_a_rest_has_no_trend() -> None:
     assert rest_windows(flat, 300, 9.81, 0.3, 0.49).size == 1
     assert rest_windows(ramp, 300, 9.81, 0.3, 0.49).size == 0
     assert rest_windows(ramp, 300, 9.81, 0.3).size == 1  # without the trend test it passed
+    assert rest_windows(ramp[::-1].copy(), 300, 9.81, 0.3, 0.49).size == 1  # a falling reading: settling
