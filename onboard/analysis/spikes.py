@@ -111,6 +111,7 @@ SPIKE_SHARE = 0.025
 #: the sensor's anti-alias filter, leaves a bump.
 ENTRY_FACTOR = 2.0
 GUARD_S = 0.001
+STAGE_GUARD_SAMPLES, STAGE_GUARD_MIN_S = 8, 0.0003
 #: A grain contact's pulse lasts 0.2-1 ms: the residual is back down within this of its peak.
 PULSE_MAX_S = 0.0015
 #: Two peaks are one contact unless the residual between them falls below this share of the lower.
@@ -142,9 +143,12 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
     peaks = _peaks(np.where(moving, hp, 0.0), thr, dist)
     # near contact, and in the last instants before the stop (where the strength lets go)
     guard = (t_s[peaks] < t_s[0] + GUARD_S) | (t_s[peaks] > t_s[-1] - GUARD_S)
+    # the stage boundaries' bumps are the anti-alias filter's smear of a slope break: a few
+    # samples wide (its corner lies above 0.15 of the rate), not a millisecond at any rate
+    stage_guard = min(max(STAGE_GUARD_SAMPLES * dt, STAGE_GUARD_MIN_S), GUARD_S)
     for zb in boundaries_m:
         tb = float(np.interp(zb, depth_m, t_s)) if depth_m[-1] > zb else math.inf
-        guard |= np.abs(t_s[peaks] - tb) < GUARD_S
+        guard |= np.abs(t_s[peaks] - tb) < stage_guard
     peaks = peaks[~guard | (hp[peaks] >= ENTRY_FACTOR * thr)]
     peaks = _one_per_contact(hp, peaks)
     # a contact lasts 0.2 ms or more and the anti-alias filter widens it: a lone sample is noise;
