@@ -111,7 +111,7 @@ SPIKE_SHARE = 0.025
 #: the sensor's anti-alias filter, leaves a bump.
 ENTRY_FACTOR = 2.0
 GUARD_S = 0.001
-STAGE_GUARD_SAMPLES, STAGE_GUARD_MIN_S = 8, 0.0003
+STAGE_GUARD_SAMPLES, STAGE_GUARD_MIN_S, STAGE_GUARD_M = 8, 0.0003, 0.004
 #: A grain contact's pulse lasts 0.2-1 ms: the residual is back down within this of its peak.
 PULSE_MAX_S = 0.0015
 #: Two peaks are one contact unless the residual between them falls below this share of the lower.
@@ -143,9 +143,12 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
     peaks = _peaks(np.where(moving, hp, 0.0), thr, dist)
     # near contact, and in the last instants before the stop (where the strength lets go)
     guard = (t_s[peaks] < t_s[0] + GUARD_S) | (t_s[peaks] > t_s[-1] - GUARD_S)
-    # the stage boundaries' bumps are the anti-alias filter's smear of a slope break: a few
-    # samples wide (its corner lies above 0.15 of the rate), not a millisecond at any rate
-    stage_guard = min(max(STAGE_GUARD_SAMPLES * dt, STAGE_GUARD_MIN_S), GUARD_S)
+    # a stage boundary's bump: the anti-alias filter's smear of the slope break (a few samples:
+    # its corner lies above 0.15 of the rate) and the smooth fit's miss of the break itself (a
+    # few mm of depth), 0.3-1 ms: a fixed 1 ms hid a 12 m/s gravel's grains between the two
+    v_pk = np.maximum(v_mps[peaks], 1e-3)
+    stage_guard = np.clip(np.maximum(STAGE_GUARD_SAMPLES * dt, STAGE_GUARD_M / v_pk),
+                          STAGE_GUARD_MIN_S, GUARD_S)
     for zb in boundaries_m:
         tb = float(np.interp(zb, depth_m, t_s)) if depth_m[-1] > zb else math.inf
         guard |= np.abs(t_s[peaks] - tb) < stage_guard
