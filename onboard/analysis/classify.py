@@ -23,6 +23,12 @@ from onboard.report import SoilClass
 MIN_SPIKES = 1
 #: Evidence (delta chi2 / sigma_eff^2) that moves the confidence by e between the two laws.
 EVIDENCE_SCALE = 4.0
+#: How sharply the spike count says grains or none: on validation/set no sand or clay showed a
+#: spike and one gravel of 60 grainy drops none, so no spike leaves about 5 % for grains (the
+#: former slope, 1.5, left 32 % and held every sand's and clay's confidence under 0.68).
+GRAIN_EVIDENCE_SLOPE = 6.0
+#: A lone spike calls the soil mixed; it may be a gravel whose other contacts went unseen.
+ONE_SPIKE_CONFIDENCE = 0.68
 
 
 @dataclass(frozen=True, slots=True)
@@ -56,12 +62,13 @@ def classify(fits: dict[StrengthLaw, InversionResult], spikes: Spikes,
     vote = (cohesive_share - 0.5) * 4.0
     p_coh = _sigmoid(evidence / EVIDENCE_SCALE + vote)
     grainy = spikes.count >= MIN_SPIKES
-    p_grain = _sigmoid((spikes.count - MIN_SPIKES + 0.5) * 1.5)
+    p_grain = _sigmoid((spikes.count - MIN_SPIKES + 0.5) * GRAIN_EVIDENCE_SLOPE)
     if grainy:
-        if spikes.count == 1:  # one grain alone in its matrix: matrix-supported
+        if spikes.count == 1:  # one grain alone in its matrix: matrix-supported (or a gravel
+            # whose other grains went unseen: the rule's own doubt)
             cls = SoilClass.MIXED
             law = StrengthLaw.COHESIVE_FRICTIONAL
-            conf = p_grain
+            conf = ONE_SPIKE_CONFIDENCE
         elif spacing_ratio is not None and spacing_ratio > 0:
             # a grain-supported gravel has a sand's smooth part; a mixed soil's matrix may have
             # cohesion and friction both (sandy clay, clayey sand): both are fitted
