@@ -29,8 +29,9 @@ class FitData:
     accel_mps2: FloatArray
     weight: FloatArray
     a_smooth_mps2: FloatArray  # a low-noise estimate of the specific force, for the added-mass term
-    #: under water, the water's share of the reading (buoyancy, drag, its added mass; m/s^2): the
-    #: probe's dv/dt is g - (soil share + this), None in air (the reading is the soil's alone)
+    #: the reading's share that is not the soil's (m/s^2): under water the water's (buoyancy, drag,
+    #: its added mass), after a steady descent in air the brake's; the probe's dv/dt is
+    #: g - (soil share + this). None where the reading is the soil's alone (a free fall in air)
     fluid_mps2: FloatArray | None = None
 
     @property
@@ -49,7 +50,8 @@ def prepare(kin: Kinematics, probe: Probe, soil_accel_mps2: FloatArray,
     """Fit points from contact to just before the stop; ``soil_accel_mps2`` is the soil's share of
     the measured specific force on the kinematics grid (the same as kin.accel_mps2 in free fall).
     ``exclude`` marks samples to leave out (grain-contact spikes, for a fit of the matrix).
-    ``fluid_mps2``: the water's share of the reading on the same grid (None in air)."""
+    ``fluid_mps2``: the reading's share that is not the soil's on the same grid (the water's, or
+    a steady descent's brake in air; None where the soil's is the whole reading)."""
     t, z, v, a = kin.t_s, kin.depth_m, kin.v_mps, soil_accel_mps2
     # Leave out the last instants: at the stop the force drops to the static hold.
     keep = v > 0.01 * float(v[0])

@@ -103,7 +103,9 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     soil_a = _soil_accel(m, cfg)
     # the pinned samples' true values are unknown: the fits leave them out
     clipped = _on_grid(clip, impact.t_s, m)
-    fluid = kin.accel_mps2 - soil_a if cfg.medium.water else None  # the water's share
+    # the reading's share that is not the soil's (the water's; a drogue's or tether's brake after
+    # a steady descent in air): the probe's dv/dt in the added-mass term is g minus the whole
+    fluid = kin.accel_mps2 - soil_a if _braked(m, cfg) else None
     data = prepare(kin, probe, soil_a, exclude=clipped, fluid_mps2=fluid)
     # The class comes from the trace alone (rho0 free), so that knowing rho0 cannot change it.
     # Classification needs each law's best chi2, not its intervals: quick fits first (the better
@@ -203,7 +205,7 @@ def _refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: Inversio
         kin, soil_a = m.kinematics, _soil_accel(m, cfg)
         other = kin.accel_mps2 - soil_a  # the reading's share that is not the soil's
         curve = model_curve(fit, kin.depth_m, kin.v_mps, kin.t_s, soil_a, cfg,
-                            other if water else None) + other
+                            other if _braked(m, cfg) else None) + other
         model_raw = np.interp(impact.t_s, kin.t_s + m.t_contact_s, curve) * m.scale + m.bias_mps2
         new_clip = refill(impact.t_s, raw0, clip, model_raw, CLIP_MODEL_SD_SHARE)
         new_imp = dataclasses.replace(impact, accel_mps2=new_clip.accel_mps2)
@@ -218,7 +220,7 @@ def _refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: Inversio
             mask = mask | (np.interp(kin2.t_s, kin0.t_s, grains.astype(float)) > 0.5) \
                 if mask is not None else np.interp(kin2.t_s, kin0.t_s, grains.astype(float)) > 0.5
         data2 = prepare(kin2, probe, soil2, exclude=mask,
-                        fluid_mps2=kin2.accel_mps2 - soil2 if water else None)
+                        fluid_mps2=kin2.accel_mps2 - soil2 if _braked(m2, cfg) else None)
         start = fit.beta if cfg.rho0_kgm3 is None else None
         fit2 = invert(data2, probe, g, fit.law, cfg.rho0_kgm3, start_beta=start, medium=cfg.medium)
         if not fit2.success:
@@ -279,6 +281,12 @@ def _ends_still(impact: Impact, m: MeasuredImpact, g: float) -> bool:
     tail = (impact.accel_mps2[-n:] - m.bias_mps2) / m.scale - g
     tol = max(0.1 * G0_MPS2, 4.0 * m.noise_mps2 / math.sqrt(max(n / 4.0, 1.0)))
     return abs(float(np.mean(tail))) <= tol
+
+
+def _braked(m: MeasuredImpact, cfg: AnalysisConfig) -> bool:
+    """Does more than the soil act on the probe during penetration (water, or a brake that held a
+    steady descent in air)?"""
+    return cfg.medium.water or m.descent is Descent.STEADY
 
 
 def _soil_accel(m: MeasuredImpact, cfg: AnalysisConfig) -> FloatArray:
