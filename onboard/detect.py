@@ -117,7 +117,8 @@ class ImpactDetector:
         # collecting: look for a run of rest samples lasting rest_window_s
         seg_t, seg_a = t[start:], a[start:]
         tol_sample, tol_mean, tol_trend = self._rest_tolerances()
-        quiet = np.abs(seg_a - rest_center_mps2(g, self._level)) <= tol_sample
+        center = rest_center_mps2(g, self._level)
+        quiet = np.abs(seg_a - center) <= tol_sample
         n_win = self._rest_window_samples()
         idx = 0
         while idx < seg_t.size:
@@ -130,7 +131,8 @@ class ImpactDetector:
                 self._run_a, self._run_t = [], []
             brk = np.flatnonzero(~quiet[idx:])
             run_end = idx + int(brk[0]) if brk.size else seg_t.size
-            end = self._rest_end(seg_t[idx:run_end], seg_a[idx:run_end], n_win, tol_mean, tol_trend)
+            end = self._rest_end(seg_t[idx:run_end], seg_a[idx:run_end], n_win, center, tol_mean,
+                                 tol_trend)
             if end is not None:
                 end += idx
                 self._append(seg_t[:end], seg_a[:end])
@@ -270,8 +272,8 @@ class ImpactDetector:
             return 64
         return max(int(round(self.config.rest_window_s * self._rate_hz)), 2)
 
-    def _rest_end(self, run_t: FloatArray, run_a: FloatArray, n_win: int, tol_mean: float,
-                  tol_trend: float) -> int | None:
+    def _rest_end(self, run_t: FloatArray, run_a: FloatArray, n_win: int, center: float,
+                  tol_mean: float, tol_trend: float) -> int | None:
         """Where, in this block's part of a rest-candidate run, a rest window first completes (an
         index past its last sample), or None. Earlier blocks' part of the run counts too."""
         prev = sum(p.size for p in self._run_a)
@@ -279,8 +281,7 @@ class ImpactDetector:
             return None
         r = np.concatenate([*self._run_a, run_a]) if self._run_a else run_a
         rt = np.concatenate([*self._run_t, run_t]) if self._run_t else run_t
-        ok = rest_windows(r, n_win, rest_center_mps2(self.config.gravity_mps2, self._level),
-                          tol_mean, tol_trend)
+        ok = rest_windows(r, n_win, center, tol_mean, tol_trend)
         # a window that ended in an earlier block was checked there already
         ok = ok[ok + n_win > prev]
         if ok.size == 0:

@@ -53,9 +53,9 @@ def rest_tolerances(config: DetectorConfig, noise_mps2: float, n_win: int
     and the window's mean within ``rest_tol_g`` (or the mean's own noise): on a noisy sensor
     single samples stray, but a slow braking plateau still shows in the mean. At low gravity the
     last braking is weak too: never accept more than half of g. The trend: the window's second
-    half's mean exceeds the first's by at most the larger of TREND_G and 4 sd of that difference. A probe
-    sliding through a weak layer at about constant speed reads +g too, but its reading climbs
-    as the layer's strength grows with depth; a rest's does not."""
+    half's mean exceeds the first's by at most the larger of TREND_G and 4 sd of that
+    difference. A probe sliding through a weak layer at about constant speed reads +g too, but
+    its reading climbs as the layer's strength grows with depth; a rest's does not."""
     g = config.gravity_mps2
     base = min(config.rest_tol_g * G0_MPS2, 0.5 * g) if g > 0 else config.rest_tol_g * G0_MPS2
     # band-limited noise: about a quarter of the window's samples are independent

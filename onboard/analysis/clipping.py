@@ -80,6 +80,11 @@ def _runs(at: NDArray[np.bool_], min_len: int) -> list[tuple[int, int]]:
     return [(int(r[0]), int(r[-1]) + 1) for r in np.split(idx, cuts) if r.size >= min_len]
 
 
+def _beyond_rail(est: FloatArray, rail: float) -> FloatArray:
+    """``est`` held at the rail or beyond it (the truth of a pinned sample is never inside it)."""
+    return np.maximum(est, rail) if rail > 0 else np.minimum(est, rail)
+
+
 def fill_clipped(t_s: FloatArray, raw: FloatArray, runs: list[tuple[int, int]]) -> Clipping:
     """Fill each pinned run with the parabola through its neighbours (at least the rail)."""
     a = raw.copy()
@@ -94,8 +99,7 @@ def fill_clipped(t_s: FloatArray, raw: FloatArray, runs: list[tuple[int, int]]) 
         if nb.size >= 3 and left.size and right.size:
             tc = t_s[nb] - t_s[i0]
             coef = np.polyfit(tc, raw[nb], 2)
-            est = np.polyval(coef, t_s[i0:i1] - t_s[i0])
-            est = np.maximum(est, rail) if rail > 0 else np.minimum(est, rail)
+            est = _beyond_rail(np.polyval(coef, t_s[i0:i1] - t_s[i0]), rail)
         else:
             est = np.full(i1 - i0, rail)
         a[i0:i1] = est
@@ -114,8 +118,7 @@ def refill(t_s: FloatArray, raw: FloatArray, clip: Clipping, model_raw: FloatArr
     added = 0.0
     for i0, i1 in clip.runs:
         rail = raw[i0]
-        est = model_raw[i0:i1]
-        est = np.maximum(est, rail) if rail > 0 else np.minimum(est, rail)
+        est = _beyond_rail(model_raw[i0:i1], rail)
         a[i0:i1] = est
         added += float(np.sum(np.abs(est - rail))) * dt
     return Clipping(clip.runs, a, added, clip.rail_area_mps, sd_share * added)

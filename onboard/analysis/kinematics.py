@@ -104,7 +104,7 @@ def _first_stop(t: FloatArray, raw: FloatArray, i_trig: int, i_stop: int,
     braking is weak (low gravity), which would put braking samples into the rest; it is moved
     only where the speed left there stands clear of that speed's noise."""
     n_rest = raw.size - i_stop
-    if n_rest < 20 or (not descent_reads_g):
+    if n_rest < 20 or not descent_reads_g:
         # under water the descent need not read +g and the bias rests on the rest alone, which a
         # preliminary speed would need first: the detector's rest window is the rest
         return i_stop
@@ -156,7 +156,7 @@ GAIN_OUTLIER_SD = 4.0
 GAIN_FLOOR = 0.003
 #: ... and is used only where its sd is at most this share of the stated one: a reading about as
 #: uncertain as the stated gain would trade a known gain for a noisier one.
-GAIN_MIN_GAIN = 1.0
+GAIN_READING_MAX_SHARE = 1.0
 
 
 def _calibrated_gain(pre_raw: FloatArray, rest_raw: FloatArray, g: float, gain_sd: float,
@@ -173,7 +173,7 @@ def _calibrated_gain(pre_raw: FloatArray, rest_raw: FloatArray, g: float, gain_s
     prior = gain_sd * gain_sd
     if not math.isfinite(meas) or abs(meas - 1.0) > GAIN_OUTLIER_SD * math.sqrt(prior + var):
         return 1.0, gain_sd
-    if var > (GAIN_MIN_GAIN * gain_sd) ** 2:
+    if var > (GAIN_READING_MAX_SHARE * gain_sd) ** 2:
         return 1.0, gain_sd  # too short or noisy a reading to improve on the stated gain
     w = prior / (prior + var)
     return 1.0 + w * (meas - 1.0), math.sqrt(prior * var / (prior + var))

@@ -161,6 +161,7 @@ SPIKE_SD = 4.0
 #: share of the samples after the contact is left to fit.
 HOLDS_SD = 6.0
 MIN_KEPT = 0.5
+#: ... or, in a window long enough to hold several pulses, this many samples and this share.
 MIN_KEPT_SAMPLES, MIN_KEPT_MANY = 16, 0.3
 
 

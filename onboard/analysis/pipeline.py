@@ -103,9 +103,7 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     soil_a = _soil_accel(m, cfg)
     # the pinned samples' true values are unknown: the fits leave them out
     clipped = _on_grid(clip, impact.t_s, m)
-    # the reading's share that is not the soil's (the water's; a drogue's or tether's brake after
-    # a steady descent in air): the probe's dv/dt in the added-mass term is g minus the whole
-    fluid = kin.accel_mps2 - soil_a if _braked(m, cfg) else None
+    fluid = _other_share(m, cfg, soil_a)
     data = prepare(kin, probe, soil_a, exclude=clipped, fluid_mps2=fluid)
     # The class comes from the trace alone (rho0 free), so that knowing rho0 cannot change it.
     # Classification needs each law's best chi2, not its intervals: quick fits first (the better
@@ -203,9 +201,10 @@ def _refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: Inversio
     kin0 = m.kinematics
     for _ in range(CLIP_REFILLS):
         kin, soil_a = m.kinematics, _soil_accel(m, cfg)
-        other = kin.accel_mps2 - soil_a  # the reading's share that is not the soil's
-        curve = model_curve(fit, kin.depth_m, kin.v_mps, kin.t_s, soil_a, cfg,
-                            other if _braked(m, cfg) else None) + other
+        other = _other_share(m, cfg, soil_a)
+        curve = model_curve(fit, kin.depth_m, kin.v_mps, kin.t_s, soil_a, cfg, other)
+        if other is not None:
+            curve = curve + other  # the reading, not the soil's share alone
         model_raw = np.interp(impact.t_s, kin.t_s + m.t_contact_s, curve) * m.scale + m.bias_mps2
         new_clip = refill(impact.t_s, raw0, clip, model_raw, CLIP_MODEL_SD_SHARE)
         new_imp = dataclasses.replace(impact, accel_mps2=new_clip.accel_mps2)
@@ -216,11 +215,10 @@ def _refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: Inversio
             break
         kin2, soil2 = m2.kinematics, _soil_accel(m2, cfg)
         mask = _on_grid(new_clip, impact.t_s, m2)
-        if grains is not None:
-            mask = mask | (np.interp(kin2.t_s, kin0.t_s, grains.astype(float)) > 0.5) \
-                if mask is not None else np.interp(kin2.t_s, kin0.t_s, grains.astype(float)) > 0.5
-        data2 = prepare(kin2, probe, soil2, exclude=mask,
-                        fluid_mps2=kin2.accel_mps2 - soil2 if _braked(m2, cfg) else None)
+        if grains is not None:  # the grains' samples, carried onto this round's grid
+            on_new = np.interp(kin2.t_s, kin0.t_s, grains.astype(float)) > 0.5
+            mask = on_new if mask is None else mask | on_new
+        data2 = prepare(kin2, probe, soil2, exclude=mask, fluid_mps2=_other_share(m2, cfg, soil2))
         start = fit.beta if cfg.rho0_kgm3 is None else None
         fit2 = invert(data2, probe, g, fit.law, cfg.rho0_kgm3, start_beta=start, medium=cfg.medium)
         if not fit2.success:
@@ -283,10 +281,14 @@ def _ends_still(impact: Impact, m: MeasuredImpact, g: float) -> bool:
     return abs(float(np.mean(tail))) <= tol
 
 
-def _braked(m: MeasuredImpact, cfg: AnalysisConfig) -> bool:
-    """Does more than the soil act on the probe during penetration (water, or a brake that held a
-    steady descent in air)?"""
-    return cfg.medium.water or m.descent is Descent.STEADY
+def _other_share(m: MeasuredImpact, cfg: AnalysisConfig, soil_a: FloatArray) -> FloatArray | None:
+    """The reading's share that is not the soil's (m/s^2, on the kinematics grid): the water's, or
+    the brake's that held a steady descent in air; None where the soil acts alone (a free fall in
+    air). The probe's dv/dt in the added-mass term is g minus the whole reading."""
+    if cfg.medium.water or m.descent is Descent.STEADY:
+        out: FloatArray = m.kinematics.accel_mps2 - soil_a
+        return out
+    return None
 
 
 def _soil_accel(m: MeasuredImpact, cfg: AnalysisConfig) -> FloatArray:

@@ -22,6 +22,7 @@ from onboard.analysis.reporting import without_soil
 from onboard.analysis.uncertainty import combine_sd, kinematic_spread, widen
 from onboard.analysis.water import pore_density_kgm3
 from onboard.impact import Impact
+from onboard.physics import Probe
 from onboard.report import SoilReport
 from onboard.units import RHO_SOLID_KGM3
 
@@ -51,8 +52,12 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
     # the same quick refit with the constants as given is the base each change is measured from
     # (the quick and the full fit differ by their search tolerance, which is not a constant's effect)
     span = CONSTANT_SEARCH_SPAN
-    ref = invert(data, probe, g, fit.law, cfg.rho0_kgm3, intervals=False, start_beta=fit.beta,
-                 search_span=span, medium=cfg.medium)
+
+    def quick(d: FitData, p: Probe) -> InversionResult:
+        return invert(d, p, g, fit.law, cfg.rho0_kgm3, intervals=False, start_beta=fit.beta,
+                      search_span=span, medium=cfg.medium)
+
+    ref = quick(data, probe)
     base = _fit_values(ref if ref.success else fit)
     deltas: list[dict[str, float]] = []
 
@@ -64,12 +69,9 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
         if rel > 0:
             # both ways (x (1 + sd) and / (1 + sd)): the properties do not move linearly with a
             # 20 % change, and the larger of the two changes is what the constant can do
-            sides = []
-            for factor in (1 + rel, 1 / (1 + rel)):
-                alt_probe = dataclasses.replace(probe, **{field_name: getattr(probe, field_name) * factor})
-                sides.append(moved(invert(data, alt_probe, g, fit.law, cfg.rho0_kgm3, intervals=False,
-                                          start_beta=fit.beta, search_span=span, medium=cfg.medium)))
-            deltas.append(_larger(*sides))
+            c = getattr(probe, field_name)
+            deltas.append(_larger(*(moved(quick(data, dataclasses.replace(probe, **{field_name: c * f})))
+                                    for f in (1 + rel, 1 / (1 + rel)))))
     e = m.scale_sd  # the gain's sd after the quiet segments' calibration
     if e > 0:
         # a gain off by one sd scales the whole measurement, to first order: the specific force,
@@ -77,15 +79,13 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
         d2 = FitData(data.t_s, data.depth_m * (1 + e), data.v_mps * (1 + e),
                      data.accel_mps2 * (1 + e), data.weight, data.a_smooth_mps2 * (1 + e),
                      data.fluid_mps2 * (1 + e) if data.fluid_mps2 is not None else None)
-        deltas.append(moved(invert(d2, probe, g, fit.law, cfg.rho0_kgm3, intervals=False,
-                                   start_beta=fit.beta, search_span=span, medium=cfg.medium)))
+        deltas.append(moved(quick(d2, probe)))
     clip_ok = True
     if clipped_mps > 0 and clip_t_s is not None:
         # the area the clipping hides is known to clipped_mps (1 sd): the speed before the clip,
         # and the depth it carries, moved by it either way (the larger change of each property)
-        both = [moved(invert(_clip_shifted(data, sign * clipped_mps, clip_t_s), probe, g, fit.law,
-                             cfg.rho0_kgm3, intervals=False, start_beta=fit.beta,
-                             search_span=span, medium=cfg.medium)) for sign in (1.0, -1.0)]
+        both = [moved(quick(_clip_shifted(data, sign * clipped_mps, clip_t_s), probe))
+                for sign in (1.0, -1.0)]
         clip_ok = all(both)
         deltas.append(_larger(*both))
     extra = combine_sd(*deltas)

@@ -111,6 +111,9 @@ SPIKE_SHARE = 0.025
 #: the sensor's anti-alias filter, leaves a bump.
 ENTRY_FACTOR = 2.0
 GUARD_S = 0.001
+#: ... around the stage boundaries: the longer of this many samples (the filter's smear of the
+#: slope break) and this depth at the spike's speed (the fit's miss of the break), within
+#: STAGE_GUARD_MIN_S and GUARD_S.
 STAGE_GUARD_SAMPLES, STAGE_GUARD_MIN_S, STAGE_GUARD_M = 8, 0.0003, 0.004
 #: A grain contact's pulse lasts 0.2-1 ms: the residual is back down within this of its peak.
 PULSE_MAX_S = 0.0015
