@@ -40,21 +40,21 @@ def test_main_set_meets_the_targets() -> None:
     _, _, s = _run("main")
     assert s["n"] >= 100
     assert s["class_accuracy"] >= 0.95, s["class_confusion"]
-    # measured: class 97.5 %, v 0.11 %, z 0.27 %, rho_f 8.8 % / 0.02 %, sigma_c 1.7 %, phi 0.56 deg,
+    # measured: class 97.5 %, v 0.11 %, z 0.25 %, rho_f 7.9 % / 0.02 %, sigma_c 1.8 %, phi 0.37 deg,
     # grain 4.0 %
     # (v and z read the gain off the quiet segments: exact here, so that only adds their noise)
     assert s["v_rel"] <= _limit(0.005, 0.0011)
-    assert s["depth_rel"] <= _limit(0.005, 0.0027)
-    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.088)
+    assert s["depth_rel"] <= _limit(0.005, 0.0025)
+    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.079)
     assert s["rho_f_rel_given"] <= _limit(0.02, 0.0002)
-    assert s["sigma_c_rel"] <= _limit(0.10, 0.017)
-    assert s["phi_abs_deg"] <= _limit(2.0, 0.56)
+    assert s["sigma_c_rel"] <= _limit(0.10, 0.018)
+    assert s["phi_abs_deg"] <= _limit(2.0, 0.37)
     assert s["grain_rel"] <= _limit(0.15, 0.040)
-    assert s["contact_within_tol"] >= 0.96  # measured 0.983
+    assert s["contact_within_tol"] >= 0.975  # measured 0.992 (one of 120 out)
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
     assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
     # rho0 given: the intervals still carry mu's and K0's stated 20 % (exact here), so they
-    # cover more (measured 98.0 %); the issue's range is for rho0 unknown
+    # cover more (measured 98.2 %); the issue's range is for rho0 unknown
     assert s["coverage"]["given"]["pooled"]["coverage"] >= COVERAGE_RANGE[0]
 
 
@@ -62,11 +62,13 @@ def test_constants_off_by_their_uncertainty() -> None:
     """mu and K0 each off by a lognormal 20 % draw in the probe file, the gain by a normal 1 %."""
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
-    # measured: class 96.7 %, v 0.66 %, z 0.71 %, rho_f 9.1 %, sigma_c 7.8 %, phi 4.2 deg
+    # measured: class 96.7 %, v 0.68 %, z 0.71 %, rho_f 9.5 %, sigma_c 7.4 %, phi 3.9 deg,
+    # contact 97.5 %
     assert s["v_rel"] <= 0.01 and s["depth_rel"] <= 0.01
     assert s["rho_f_rel_unknown"] <= 0.20
     assert s["sigma_c_rel"] <= _limit(0.20, 0.078)
     assert s["phi_abs_deg"] <= 5.0
+    assert s["contact_within_tol"] >= 0.95
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
     assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
 

@@ -180,10 +180,12 @@ def _calibrated_gain(pre_raw: FloatArray, rest_raw: FloatArray, g: float, gain_s
 
 
 def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
-            descent_reads_g: bool = True, gain_sd: float = 0.0) -> MeasuredImpact:
+            descent_reads_g: bool = True, gain_sd: float = 0.0,
+            contact: tuple[float, float] | None = None) -> MeasuredImpact:
     """Correct, locate and integrate one impact. ``cone_length_m`` sizes the onset-fit window;
     ``gain_sd`` is the stated 1-sd relative uncertainty of the accelerometer's gain (0: exact),
-    which a free fall and a rest calibrate (:func:`_calibrated_gain`).
+    which a free fall and a rest calibrate (:func:`_calibrated_gain`). ``contact`` (sensor time
+    and its 1 sd, s) is taken instead of the onset fit's: a contact the soil fit has moved.
     ``descent_reads_g`` False (a drop through water): a steady descent need not be at its terminal
     speed yet, so it reads g - dv/dt, not exactly +g: the bias then comes from the rest alone (where
     there is one) and the descent's level is measured."""
@@ -239,7 +241,8 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     t_end = max(t_on + 0.4 * burial_s, t_trig + 5 * dt)
     pre_noise = _robust_std((pre_raw - bias) / scale)
     # the smooth onset, grain spikes left out of its fit
-    onset = robust_onset(t, a, pre_level, t_lo, t_trig, t_end, max(pre_noise, 1e-9))
+    onset = robust_onset(t, a, pre_level, t_lo, t_trig, t_end, max(pre_noise, 1e-9)) \
+        if contact is None else (contact[0], 0.0, contact[1])
     if onset is None:
         # a grain's pulse took most of the window's rise: twice the window leaves more smooth
         # rise to fit around it (the cone is still entering)

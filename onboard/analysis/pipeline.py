@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from onboard.analysis.classify import MIN_SPIKES, classify
-from onboard.analysis.clipping import Clipping, fill_clipped, pinned_runs, refill
+from onboard.analysis.clipping import fill_clipped, pinned_runs
 from onboard.analysis.config import AnalysisConfig
 from onboard.analysis.fitdata import FitData, prepare
 from onboard.analysis.inversion import (
@@ -40,8 +40,9 @@ from onboard.analysis.reporting import (
     without_soil,
 )
 from onboard.analysis.result import ImpactAnalysis, Kinematics, ModelFit
+from onboard.analysis.second_pass import clip_time, on_grid, reanchored, refilled
+from onboard.analysis.shares import other_share, soil_accel
 from onboard.analysis.spikes import Spikes, find_spikes
-from onboard.analysis.water import water_soil_accel
 from onboard.detect import DetectorConfig, detect_impacts
 from onboard.impact import Flag, Impact
 from onboard.physics import Soil, simulate
@@ -100,10 +101,10 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
                                     duration_s=math.nan)
         yield ImpactAnalysis(empty_report(impact, blank, flags), kin, None)
         return
-    soil_a = _soil_accel(m, cfg)
+    soil_a = soil_accel(m, cfg)
     # the pinned samples' true values are unknown: the fits leave them out
-    clipped = _on_grid(clip, impact.t_s, m)
-    fluid = _other_share(m, cfg, soil_a)
+    clipped = on_grid(clip, impact.t_s, m)
+    fluid = other_share(m, cfg, soil_a)
     data = prepare(kin, probe, soil_a, exclude=clipped, fluid_mps2=fluid)
     # The class comes from the trace alone (rho0 free), so that knowing rho0 cannot change it.
     # Classification needs each law's best chi2, not its intervals: quick fits first (the better
@@ -150,14 +151,18 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     fit = invert(data, probe, g, cls.law, cfg.rho0_kgm3, start_beta=start, medium=med)
     if clip.clipped and fit.success:
         grains = spikes.mask if spikes.count >= MIN_SPIKES else None
-        impact, m, fit, data, clip = _refilled(raw0, impact, m, fit, data, clip, cfg, grains)
-        soil_a = _soil_accel(m, cfg)
+        impact, m, fit, data, clip = refilled(raw0, impact, m, fit, data, clip, cfg, grains)
+        soil_a = soil_accel(m, cfg)
+    if fit.success:
+        grains = spikes.mask if spikes.count >= MIN_SPIKES else None
+        m, fit, data = reanchored(impact, m, fit, data, clip, cfg, grains)
+        soil_a = soil_accel(m, cfg)
     report = build_report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
     if layered is not None:
         report = dataclasses.replace(report, layers=[x.as_dict() for x in layered.layers])
     if fit.success:
         report = with_constants(report, impact, m, fit, data, cfg, clip.velocity_sd_mps,
-                                _clip_time(clip, impact.t_s, m))
+                                clip_time(clip, impact.t_s, m))
     elif cfg.medium.water:  # the mudline, speed and depth keep their uncertainty without a soil fit
         report = with_kinematics(report, impact, m, cfg, clip.velocity_sd_mps)
     resim = model_fit(report, cfg, m.kinematics) if cfg.resimulate and fit.success else None
@@ -181,53 +186,6 @@ SMOOTH_LAWS = (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE)
 def _best_fit(fits: dict[StrengthLaw, InversionResult]) -> InversionResult:
     """The fit of least chi2 (a failed one, chi2 NaN, last)."""
     return min(fits.values(), key=lambda f: f.chi2 if math.isfinite(f.chi2) else math.inf)
-
-
-#: Rounds of a clipped peak filled by the fitted model (each: fill, kinematics, fit).
-CLIP_REFILLS = 4
-#: The model's fill of a clipped peak is known to this share of the area it adds (1 sd).
-CLIP_MODEL_SD_SHARE = 0.25
-
-
-def _refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: InversionResult,
-              data: FitData, clip: Clipping, cfg: AnalysisConfig,
-              grains: NDArray[np.bool_] | None
-              ) -> tuple[Impact, MeasuredImpact, InversionResult, FitData, Clipping]:
-    """A clipped peak filled with what the fit, made on the samples clear of it, reads there
-    (never below the rail), then the kinematics and the fit again, until the speed settles: the
-    fill is the model's, no longer a parabola's guess. ``grains`` (on ``m``'s grid) stay out of
-    the fits. Returns the last round that fitted."""
-    probe, g, water = cfg.probe, cfg.gravity_mps2, cfg.medium.water
-    kin0 = m.kinematics
-    for _ in range(CLIP_REFILLS):
-        kin, soil_a = m.kinematics, _soil_accel(m, cfg)
-        other = _other_share(m, cfg, soil_a)
-        curve = model_curve(fit, kin.depth_m, kin.v_mps, kin.t_s, soil_a, cfg, other)
-        if other is not None:
-            curve = curve + other  # the reading, not the soil's share alone
-        model_raw = np.interp(impact.t_s, kin.t_s + m.t_contact_s, curve) * m.scale + m.bias_mps2
-        new_clip = refill(impact.t_s, raw0, clip, model_raw, CLIP_MODEL_SD_SHARE)
-        new_imp = dataclasses.replace(impact, accel_mps2=new_clip.accel_mps2)
-        try:
-            m2 = measure(new_imp, g, probe.cone_length_m, descent_reads_g=not water,
-                         gain_sd=cfg.uncertainty.gain_rel)
-        except (ValueError, IndexError, FloatingPointError):
-            break
-        kin2, soil2 = m2.kinematics, _soil_accel(m2, cfg)
-        mask = _on_grid(new_clip, impact.t_s, m2)
-        if grains is not None:  # the grains' samples, carried onto this round's grid
-            on_new = np.interp(kin2.t_s, kin0.t_s, grains.astype(float)) > 0.5
-            mask = on_new if mask is None else mask | on_new
-        data2 = prepare(kin2, probe, soil2, exclude=mask, fluid_mps2=_other_share(m2, cfg, soil2))
-        start = fit.beta if cfg.rho0_kgm3 is None else None
-        fit2 = invert(data2, probe, g, fit.law, cfg.rho0_kgm3, start_beta=start, medium=cfg.medium)
-        if not fit2.success:
-            break
-        settled = abs(m2.impact_velocity_mps - m.impact_velocity_mps) < 1e-3 * m2.impact_velocity_mps
-        impact, m, fit, data, clip = new_imp, m2, fit2, data2, new_clip
-        if settled:
-            break
-    return impact, m, fit, data, clip
 
 
 def _preliminary(impact: Impact, m: MeasuredImpact, data: FitData, cfg: AnalysisConfig,
@@ -279,49 +237,6 @@ def _ends_still(impact: Impact, m: MeasuredImpact, g: float) -> bool:
     tail = (impact.accel_mps2[-n:] - m.bias_mps2) / m.scale - g
     tol = max(0.1 * G0_MPS2, 4.0 * m.noise_mps2 / math.sqrt(max(n / 4.0, 1.0)))
     return abs(float(np.mean(tail))) <= tol
-
-
-def _other_share(m: MeasuredImpact, cfg: AnalysisConfig, soil_a: FloatArray) -> FloatArray | None:
-    """The reading's share that is not the soil's (m/s^2, on the kinematics grid): the water's, or
-    the brake's that held a steady descent in air; None where the soil acts alone (a free fall in
-    air). The probe's dv/dt in the added-mass term is g minus the whole reading."""
-    if cfg.medium.water or m.descent is Descent.STEADY:
-        out: FloatArray = m.kinematics.accel_mps2 - soil_a
-        return out
-    return None
-
-
-def _soil_accel(m: MeasuredImpact, cfg: AnalysisConfig) -> FloatArray:
-    """The soil's share of the measured specific force on the kinematics grid (m/s^2). In a steady
-    descent the brake that balanced the weight (drogue, tether, water) goes on acting as a quadratic
-    drag, Mp g (v / v0)^2: it is taken off. In water (``cfg.medium``) the water's share is
-    B/Mp + D(v)/Mp + (m_w/Mp) dv/dt (onboard.physics.medium): the drag at the impact velocity is
-    what the descent's level leaves after buoyancy (the probe's own C_d where it shows no steady
-    descent), drag and added mass while the tail is wet, dv/dt = g - a."""
-    kin = m.kinematics
-    if cfg.medium.water:
-        return water_soil_accel(m, cfg.probe, cfg.medium, cfg.gravity_mps2)
-    if m.descent is not Descent.STEADY:
-        return kin.accel_mps2
-    return kin.accel_mps2 - m.pre_level_mps2 * (kin.v_mps / m.impact_velocity_mps) ** 2
-
-
-def _clip_time(clip: Clipping, t_s: FloatArray, m: MeasuredImpact) -> float | None:
-    """The middle of the clipped samples, as time from contact (s), or None."""
-    mask = _on_grid(clip, t_s, m)
-    return float(np.mean(m.kinematics.t_s[mask])) if mask is not None and mask.any() else None
-
-
-def _on_grid(clip: Clipping, t_s: FloatArray, m: MeasuredImpact) -> NDArray[np.bool_] | None:
-    """The clipped samples as a mask on the kinematics grid (time from contact), or None."""
-    if not clip.clipped:
-        return None
-    t_abs = m.kinematics.t_s + m.t_contact_s
-    mask = np.zeros(t_abs.size, dtype=bool)
-    half = 0.5 * float(np.median(np.diff(t_s)))
-    for i0, i1 in clip.runs:
-        mask |= (t_abs >= t_s[i0] - half) & (t_abs <= t_s[i1 - 1] + half)
-    return mask
 
 
 def _spikes_of(both: InversionResult, t: FloatArray, z: FloatArray, v: FloatArray,

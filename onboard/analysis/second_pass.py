@@ -1,0 +1,150 @@
+"""Second passes over an impact's kinematics (pure), once a soil fit exists: a clipped peak filled
+with what the fitted model reads there, and the kinematics measured again from the contact the fit
+moved to. Each pass measures, prepares and fits again, and keeps the last round that fitted."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from numpy.typing import NDArray
+
+from onboard.analysis.clipping import Clipping, refill
+from onboard.analysis.config import AnalysisConfig
+from onboard.analysis.fitdata import FitData, prepare
+from onboard.analysis.inversion import InversionResult, invert
+from onboard.analysis.kinematics import MeasuredImpact, measure
+from onboard.analysis.model_curve import model_curve
+from onboard.analysis.shares import other_share, soil_accel
+from onboard.impact import Impact
+
+__all__ = ["clip_time", "data_of", "excluded", "on_grid", "reanchored", "refilled"]
+
+FloatArray = NDArray[np.float64]
+
+
+#: Rounds of a clipped peak filled by the fitted model (each: fill, kinematics, fit).
+CLIP_REFILLS = 4
+#: The model's fill of a clipped peak is known to this share of the area it adds (1 sd).
+CLIP_MODEL_SD_SHARE = 0.25
+
+
+def refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: InversionResult,
+             data: FitData, clip: Clipping, cfg: AnalysisConfig,
+             grains: NDArray[np.bool_] | None
+             ) -> tuple[Impact, MeasuredImpact, InversionResult, FitData, Clipping]:
+    """A clipped peak filled with what the fit, made on the samples clear of it, reads there
+    (never below the rail), then the kinematics and the fit again, until the speed settles: the
+    fill is the model's, no longer a parabola's guess. ``grains`` (on ``m``'s grid) stay out of
+    the fits. Returns the last round that fitted."""
+    probe, g, water = cfg.probe, cfg.gravity_mps2, cfg.medium.water
+    m0 = m
+    for _ in range(CLIP_REFILLS):
+        kin, soil_a = m.kinematics, soil_accel(m, cfg)
+        other = other_share(m, cfg, soil_a)
+        curve = model_curve(fit, kin.depth_m, kin.v_mps, kin.t_s, soil_a, cfg, other)
+        if other is not None:
+            curve = curve + other  # the reading, not the soil's share alone
+        model_raw = np.interp(impact.t_s, kin.t_s + m.t_contact_s, curve) * m.scale + m.bias_mps2
+        new_clip = refill(impact.t_s, raw0, clip, model_raw, CLIP_MODEL_SD_SHARE)
+        new_imp = dataclasses.replace(impact, accel_mps2=new_clip.accel_mps2)
+        try:
+            m2 = measure(new_imp, g, probe.cone_length_m, descent_reads_g=not water,
+                         gain_sd=cfg.uncertainty.gain_rel)
+        except (ValueError, IndexError, FloatingPointError):
+            break
+        data2 = data_of(m2, cfg, excluded(new_clip, impact.t_s, m2, grains, m0))
+        start = fit.beta if cfg.rho0_kgm3 is None else None
+        fit2 = invert(data2, probe, g, fit.law, cfg.rho0_kgm3, start_beta=start, medium=cfg.medium)
+        if not fit2.success:
+            break
+        settled = abs(m2.impact_velocity_mps - m.impact_velocity_mps) < 1e-3 * m2.impact_velocity_mps
+        impact, m, fit, data, clip = new_imp, m2, fit2, data2, new_clip
+        if settled:
+            break
+    return impact, m, fit, data, clip
+
+
+#: Rounds of the kinematics measured again from the contact the soil fit moved to.
+REANCHOR_ROUNDS = 2
+#: ... where it moved it by more than this (s) and a sample interval: the fit's shift is a
+#: first-order step from the onset's contact, which falls short when that was far off (a slow
+#: rise under the noise, a grain at entry), and the samples it moved over were not in the fit.
+REANCHOR_MIN_S = 5e-5
+#: A round is kept only where it leaves the fit moving the contact by at most this share of the
+#: move before it (converging rounds on the validation set left 5-45 %).
+REANCHOR_SHRINK = 0.7
+
+
+def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: FitData,
+               clip: Clipping, cfg: AnalysisConfig, grains: NDArray[np.bool_] | None
+               ) -> tuple[MeasuredImpact, InversionResult, FitData]:
+    """The kinematics measured again from the contact the fit found (the onset fit's 1 sd kept),
+    and the fit made again on them, while the fit moves the contact by more than REANCHOR_MIN_S
+    and each round by less (REANCHOR_SHRINK) than the last.
+    ``grains`` (on ``m``'s grid) stay out of the fits. Returns the last round that fitted."""
+    probe, g = cfg.probe, cfg.gravity_mps2
+    dt = float(np.median(np.diff(impact.t_s))) if impact.t_s.size > 2 else 1e-4
+    m0 = m
+    for _ in range(REANCHOR_ROUNDS):
+        v0 = max(m.impact_velocity_mps, 1e-6)
+        shift_s = fit.contact_shift_m / v0
+        if abs(shift_s) <= max(REANCHOR_MIN_S, dt):
+            break
+        try:
+            m2 = measure(impact, g, probe.cone_length_m, descent_reads_g=not cfg.medium.water,
+                         gain_sd=cfg.uncertainty.gain_rel,
+                         contact=(m.t_contact_s + shift_s, m.contact_sd_s))
+        except (ValueError, IndexError, FloatingPointError):
+            break
+        if m2.kinematics.t_s.size < 20 or not m2.impact_velocity_mps > 0:
+            break
+        data2 = data_of(m2, cfg, excluded(clip, impact.t_s, m2, grains, m0))
+        start = fit.beta if cfg.rho0_kgm3 is None else None
+        fit2 = invert(data2, probe, g, fit.law, cfg.rho0_kgm3, start_beta=start, medium=cfg.medium)
+        # a fit that agrees with the model moves the contact less each round; where it moves
+        # it as far again, the shift soaks up a misfit (ground the model does not explain)
+        if not fit2.success or abs(fit2.contact_shift_m) > REANCHOR_SHRINK * abs(fit.contact_shift_m):
+            break
+        m, fit, data = m2, fit2, data2
+    return m, fit, data
+
+
+def data_of(m: MeasuredImpact, cfg: AnalysisConfig, exclude: NDArray[np.bool_] | None
+            ) -> FitData:
+    """The fit's data from a measurement: the soil's share, ``exclude``'s samples left out."""
+    soil = soil_accel(m, cfg)
+    return prepare(m.kinematics, cfg.probe, soil, exclude=exclude,
+                   fluid_mps2=other_share(m, cfg, soil))
+
+
+def excluded(clip: Clipping, t_s: FloatArray, m: MeasuredImpact,
+             grains: NDArray[np.bool_] | None, m_grains: MeasuredImpact
+             ) -> NDArray[np.bool_] | None:
+    """The samples on ``m``'s grid the fits leave out: the clipped ones and ``grains`` (a mask on
+    ``m_grains``' grid, carried over in sensor time)."""
+    mask = on_grid(clip, t_s, m)
+    if grains is None:
+        return mask
+    t_from = m_grains.kinematics.t_s + m_grains.t_contact_s
+    on_new: NDArray[np.bool_] = np.interp(m.kinematics.t_s + m.t_contact_s, t_from,
+                                          grains.astype(float)) > 0.5
+    return on_new if mask is None else mask | on_new
+
+
+def clip_time(clip: Clipping, t_s: FloatArray, m: MeasuredImpact) -> float | None:
+    """The middle of the clipped samples, as time from contact (s), or None."""
+    mask = on_grid(clip, t_s, m)
+    return float(np.mean(m.kinematics.t_s[mask])) if mask is not None and mask.any() else None
+
+
+def on_grid(clip: Clipping, t_s: FloatArray, m: MeasuredImpact) -> NDArray[np.bool_] | None:
+    """The clipped samples as a mask on the kinematics grid (time from contact), or None."""
+    if not clip.clipped:
+        return None
+    t_abs = m.kinematics.t_s + m.t_contact_s
+    mask = np.zeros(t_abs.size, dtype=bool)
+    half = 0.5 * float(np.median(np.diff(t_s)))
+    for i0, i1 in clip.runs:
+        mask |= (t_abs >= t_s[i0] - half) & (t_abs <= t_s[i1 - 1] + half)
+    return mask
