@@ -159,6 +159,25 @@ GAIN_FLOOR = 0.003
 GAIN_READING_MAX_SHARE = 1.0
 
 
+#: The rest reads this many sd of the difference above +g plus the free fall's bias: the probe is
+#: still braking there. One-sided: a tilted probe reads less than g; where the rest wrongly reads
+#: high, leaving it out costs only its share of the bias's precision.
+REST_HIGH_SD = 2.5
+
+
+def _rest_reads_high(pre_raw: FloatArray, rest_raw: FloatArray, g_read: float, g_read_sd: float,
+                     corr: float) -> bool:
+    """Does the rest read higher than the free fall's level plus ``g_read`` (m/s^2, g as the
+    sensor reads it, known to ``g_read_sd``) by more than REST_HIGH_SD sd of that difference
+    (white noise correlated over ``corr`` samples)?"""
+    if pre_raw.size < 10 or rest_raw.size < 10:
+        return False
+    diff = float(np.mean(rest_raw)) - g_read - float(np.mean(pre_raw))
+    var = corr * (_robust_std(pre_raw) ** 2 / pre_raw.size
+                  + _robust_std(rest_raw) ** 2 / rest_raw.size) + g_read_sd**2
+    return diff > REST_HIGH_SD * math.sqrt(var)
+
+
 def _calibrated_gain(pre_raw: FloatArray, rest_raw: FloatArray, g: float, gain_sd: float,
                      corr: float) -> tuple[float, float]:
     """(gain, its 1 sd), both relative to the nominal: the stated gain (1 +- ``gain_sd``) combined,
@@ -209,11 +228,16 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     descent = _descent_of(pre_raw, g)
     corr = _correlation_samples(rest_raw if rest_raw.size > pre_raw.size else pre_raw)
     scale, scale_sd = 1.0, gain_sd
+    n_quiet = pre_raw.size + rest_raw.size
     if descent is Descent.FREE_FALL:
         # free fall (0) and rest (+g) both measure the bias, and their difference the gain
         if math.isfinite(rest_mean):
             scale, scale_sd = _calibrated_gain(pre_raw, rest_raw, g, gain_sd, corr)
             quiet = np.concatenate([pre_raw, rest_raw - g * scale])
+            if _rest_reads_high(pre_raw, rest_raw, g * scale, g * scale_sd, corr):
+                # the "rest" still brakes (a slow last creep at low gravity): the free fall alone
+                # gives the bias, which the whole penetration integrates
+                quiet, n_quiet = pre_raw, pre_raw.size
         else:
             quiet = pre_raw
         bias, pre_level = float(np.mean(quiet)), 0.0
@@ -288,7 +312,6 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     ak = np.concatenate([[float(np.interp(t_c, t, a))], a[sel], [float(np.interp(t_stop, t, a))]])
     vk = np.concatenate([[v0], v[sel], [0.0]])
     zk = cumulative_trapezoid(vk, tk, initial=0.0)
-    n_quiet = pre_raw.size + rest_raw.size
     # the bias is a mean over the quiet samples, each correlated over a few samples (anti-alias)
     bias_sd = noise * math.sqrt(corr / n_quiet) if n_quiet else math.inf
     soil_sf = ak - pre_level * (vk / max(v0, 1e-9)) ** 2 if descent is Descent.STEADY else ak
