@@ -31,6 +31,15 @@ GRAIN_EVIDENCE_SLOPE = 6.0
 ONE_SPIKE_CONFIDENCE = 0.68
 
 
+#: A clay is no weaker than at its liquid limit, where s_u is about 1.7 kPa (Wroth & Wood 1978,
+#: Can. Geotech. J. 15, 137-145), so sigma_c = 2 s_u (docs/analysis.md, the estimates) of at least
+#: 3.4 kPa; wetter, the ground is a slurry. A cohesive fit weaker than that explains a trace whose
+#: strength the inertia swamps (a sand at speed, at low gravity above all): the validation sets'
+#: 23 cohesive reports below 3.3 kPa were all sands, their weakest clay fitted 7 kPa. Not under
+#: water, where fluid mud is ground.
+SIGMA_C_SOIL_MIN_PA = 3400.0
+
+
 @dataclass(frozen=True, slots=True)
 class Classification:
     soil_class: SoilClass
@@ -50,11 +59,14 @@ SPACING_RATIO_SPLIT = 2.0
 
 
 def classify(fits: dict[StrengthLaw, InversionResult], spikes: Spikes,
-             cohesive_share: float, spacing_ratio: float | None = None) -> Classification:
+             cohesive_share: float, spacing_ratio: float | None = None,
+             min_sigma_c_pa: float = SIGMA_C_SOIL_MIN_PA) -> Classification:
     """Decide the class. ``cohesive_share`` is sigma_c's share of the strength at the final depth in
     the fit with both strength parameters free (0 = purely frictional, 1 = purely cohesive);
     ``spacing_ratio`` the grain contacts' spacing over their impulse diameter (None: unknown, the
-    matrix law decides between gravel and a mixed soil)."""
+    matrix law decides between gravel and a mixed soil). A smooth soil whose cohesive fit is
+    weaker than ``min_sigma_c_pa`` is no clay: frictional, at a confidence of at most a half (the
+    class then rests on that bound, not on the trace)."""
     fr, co = fits[StrengthLaw.FRICTIONAL], fits[StrengthLaw.COHESIVE]
     s2 = max(fr.sigma_eff_mps2, co.sigma_eff_mps2) ** 2
     evidence = (fr.chi2 - co.chi2) / s2 if s2 > 0 and math.isfinite(s2) else 0.0
@@ -82,6 +94,8 @@ def classify(fits: dict[StrengthLaw, InversionResult], spikes: Spikes,
             conf = p_grain * max(p_coh, 1 - p_coh)
     else:
         cls = SoilClass.COHESIVE if p_coh > 0.5 else SoilClass.FRICTIONAL
-        law = StrengthLaw.COHESIVE if cls is SoilClass.COHESIVE else StrengthLaw.FRICTIONAL
         conf = (1 - p_grain) * max(p_coh, 1 - p_coh)
+        if cls is SoilClass.COHESIVE and co.sigma_c_pa < min_sigma_c_pa:
+            cls, conf = SoilClass.FRICTIONAL, (1 - p_grain) * 0.5
+        law = StrengthLaw.COHESIVE if cls is SoilClass.COHESIVE else StrengthLaw.FRICTIONAL
     return Classification(cls, conf, law, evidence, spikes.count)

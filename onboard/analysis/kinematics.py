@@ -163,19 +163,22 @@ GAIN_READING_MAX_SHARE = 1.0
 #: still braking there. One-sided: a tilted probe reads less than g; where the rest wrongly reads
 #: high, leaving it out costs only its share of the bias's precision.
 REST_HIGH_SD = 2.5
+#: ... and by more than this share of g: a rest that reads high by less may hold a gain error the
+#: probe file does not state (item 6's envelope: 2 %), and a creep at low gravity reads more.
+REST_HIGH_GAIN = 0.02
 
 
 def _rest_reads_high(pre_raw: FloatArray, rest_raw: FloatArray, g_read: float, g_read_sd: float,
                      corr: float) -> bool:
     """Does the rest read higher than the free fall's level plus ``g_read`` (m/s^2, g as the
     sensor reads it, known to ``g_read_sd``) by more than REST_HIGH_SD sd of that difference
-    (white noise correlated over ``corr`` samples)?"""
+    (white noise correlated over ``corr`` samples) and REST_HIGH_GAIN of g?"""
     if pre_raw.size < 10 or rest_raw.size < 10:
         return False
     diff = float(np.mean(rest_raw)) - g_read - float(np.mean(pre_raw))
     var = corr * (_robust_std(pre_raw) ** 2 / pre_raw.size
                   + _robust_std(rest_raw) ** 2 / rest_raw.size) + g_read_sd**2
-    return diff > REST_HIGH_SD * math.sqrt(var)
+    return diff > REST_HIGH_SD * math.sqrt(var) + REST_HIGH_GAIN * g_read
 
 
 def _calibrated_gain(pre_raw: FloatArray, rest_raw: FloatArray, g: float, gain_sd: float,

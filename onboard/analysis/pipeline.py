@@ -13,7 +13,7 @@ from collections.abc import Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.analysis.classify import MIN_SPIKES, classify
+from onboard.analysis.classify import MIN_SPIKES, SIGMA_C_SOIL_MIN_PA, classify
 from onboard.analysis.clipping import fill_clipped, pinned_runs
 from onboard.analysis.config import AnalysisConfig
 from onboard.analysis.fitdata import FitData, prepare
@@ -122,7 +122,8 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
         layered = _layers(data, smooth, m, cfg, flags)
         if layered is not None:
             spikes = Spikes(np.zeros(0), np.zeros(0), spikes.threshold_mps2, 0.0)
-    cls = classify(fits, spikes, 0.5, spikes.spacing_ratio(probe.mass_kg))
+    min_sc = 0.0 if cfg.medium.water else SIGMA_C_SOIL_MIN_PA
+    cls = classify(fits, spikes, 0.5, spikes.spacing_ratio(probe.mass_kg), min_sc)
     if Flag.MODEL_MISFIT in flags:  # the report shows the homogeneous model's doubt
         cls = dataclasses.replace(cls, confidence=min(cls.confidence, MISFIT_CONFIDENCE))
     share = 0.5  # the free split of the strength votes only where a mixed soil is possible
@@ -143,7 +144,7 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
             if math.isfinite(both.phi_deg) else 0.0
         total = both.sigma_c_pa + fric_end
         share = both.sigma_c_pa / total if total > 0 else 0.5
-        cls = classify(fits, spikes, share, spikes.spacing_ratio(probe.mass_kg))
+        cls = classify(fits, spikes, share, spikes.spacing_ratio(probe.mass_kg), min_sc)
         if Flag.MODEL_MISFIT in flags:
             cls = dataclasses.replace(cls, confidence=min(cls.confidence, MISFIT_CONFIDENCE))
     quick = fits[cls.law]
@@ -200,7 +201,8 @@ def _preliminary(impact: Impact, m: MeasuredImpact, data: FitData, cfg: Analysis
         return
     kin = m.kinematics
     spikes = _spikes_of(rough, kin.t_s, kin.depth_m, kin.v_mps, soil_a, m, cfg, clipped, fluid)
-    cls = classify(coarse, spikes, 0.5, spikes.spacing_ratio(cfg.probe.mass_kg))
+    cls = classify(coarse, spikes, 0.5, spikes.spacing_ratio(cfg.probe.mass_kg),
+                   0.0 if cfg.medium.water else SIGMA_C_SOIL_MIN_PA)
     early = without_soil(build_report(impact, m, coarse.get(cls.law, rough), cls, spikes, set(flags),
                                   soil_a, cfg))
     yield ImpactAnalysis(dataclasses.replace(

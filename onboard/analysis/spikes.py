@@ -37,6 +37,7 @@ class Spikes:
     area_mps: FloatArray = field(default_factory=lambda: np.zeros(0))  # each spike's integral (m/s)
     speed_mps: FloatArray = field(default_factory=lambda: np.zeros(0))  # probe speed at each spike
     steps: int = 0  # pulses too large to be grains, left out (Spikes.without_steps)
+    at_stop: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))  # per spike
 
     @property
     def count(self) -> int:
@@ -85,14 +86,16 @@ class Spikes:
     def without_steps(self, probe_mass_kg: float, max_grain_m: float) -> Spikes:
         """These spikes less those whose own impulse, at the probe's speed there, would take a
         grain larger than ``max_grain_m`` (m): a contact's impulse is the grain's momentum, so a big
-        pulse at a low speed (a stiff layer met near the stop) is no grain. ``steps`` counts them."""
+        pulse at a low speed (a stiff layer met near the stop) is no grain. ``steps`` counts them.
+        A pulse just before the stop (``at_stop``) is a step or nothing: no grain either."""
         big = self.diameters_m(probe_mass_kg) > max_grain_m
-        if not big.any():
+        at_stop = self.at_stop if self.at_stop.size == big.size else np.zeros(big.size, dtype=bool)
+        if not (big | at_stop).any():
             return self
-        keep = ~big
+        keep = ~(big | at_stop)
         return dataclasses.replace(self, depth_m=self.depth_m[keep], height_mps2=self.height_mps2[keep],
                                    area_mps=self.area_mps[keep], speed_mps=self.speed_mps[keep],
-                                   steps=self.steps + int(big.sum()))  # fmt: skip
+                                   steps=self.steps + int(big.sum()), at_stop=at_stop[keep])  # fmt: skip
 
     def spacing_ratio(self, probe_mass_kg: float) -> float | None:
         """Lower-quartile spacing of contacts over the impulse diameter: about 1 where grains touch
@@ -111,6 +114,9 @@ SPIKE_SHARE = 0.025
 #: the sensor's anti-alias filter, leaves a bump.
 ENTRY_FACTOR = 2.0
 GUARD_S = 0.001
+#: No spike is taken within this of the stop: half the running base's 3 ms window (which the
+#: strength's fall at the stop drags down) and the stop's lateness through the filter's smear.
+END_GUARD_S = 0.002
 #: ... around the stage boundaries: the longer of this many samples (the filter's smear of the
 #: slope break) and this depth at the spike's speed (the fit's miss of the break), within
 #: STAGE_GUARD_MIN_S and GUARD_S.
@@ -190,8 +196,15 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
         mask[max(lo - pad, 0):hi + pad + 1] = True
         seg = slice(max(lo - pad, 0), hi + pad + 1)
         areas[k] = float(np.sum(np.clip(hp[seg], 0.0, None))) * dt
+    # just before the stop the strength lets go: the reading falls by the whole plateau within
+    # the filter's smear, the speed integrated through that smear ends a little late, and the
+    # residual's running base, dragged down by the fall, raises a "pulse" before it (a clay's
+    # stop read as a 0.1 m grain); a grain there meets a probe too slow to show it. Such a pulse
+    # is a step (a stiff layer met at the stop) or nothing (Spikes.without_steps)
+    at_stop = t_s[peaks] > t_s[-1] - END_GUARD_S
     return Spikes(depth_m[peaks], hp[peaks], thr,
-                  in_spikes / energy if energy > 0 else 0.0, mask, areas, v_mps[peaks])
+                  in_spikes / energy if energy > 0 else 0.0, mask, areas, v_mps[peaks],
+                  at_stop=at_stop)
 
 
 def _one_per_contact(hp: FloatArray, peaks: NDArray[np.intp]) -> NDArray[np.intp]:

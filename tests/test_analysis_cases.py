@@ -1,0 +1,85 @@
+"""Drops from fresh draws of the acceptance distribution (validation/cases, see its README) that
+the committed set did not hold: a lunar sand whose last creep the detector's rest window took for
+rest, a clay whose stop read as a grain, and a sand at speed whose cohesive fit found a strength
+no clay has."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from onboard.analysis.classify import SIGMA_C_SOIL_MIN_PA, classify
+from onboard.analysis.inversion import InversionResult, StrengthLaw
+from onboard.analysis.pipeline import AnalysisConfig, analyze_trace
+from onboard.analysis.spikes import Spikes
+from onboard.configfiles import load_probe
+from onboard.report import SoilClass, SoilReport
+from onboard.tracefile import read_trace_csv
+
+CASES = Path(__file__).resolve().parents[1] / "validation" / "cases"
+
+
+def _report(name: str) -> tuple[SoilReport, dict[str, Any]]:
+    truth = json.loads((CASES / f"{name}.json").read_text())
+    t, a = read_trace_csv(CASES / f"{name}.csv")
+    probe = load_probe(CASES / f"{name}_probe.toml")
+    (res,) = analyze_trace(t, a, AnalysisConfig(probe, truth["gravity_mps2"], resimulate=False))
+    return res.report, truth
+
+
+def test_a_creep_in_the_rest_window_is_not_taken_for_bias() -> None:
+    # a sand on the Moon at 12 m/s: the detector's 30 ms rest window begins 26 ms before the stop,
+    # where the probe still brakes at 2.7 m/s^2; averaged in as bias (1.3 m/s^2 against a true
+    # 0.12) it took the speed 2.9 % and the depth 16.7 % short
+    rep, truth = _report("777001-089")
+    # measured: -0.34 % and -1.27 %
+    assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.01)
+    assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.03)
+    assert rep.soil_class == "frictional"
+
+
+def test_a_clay_stop_is_no_grain() -> None:
+    # where a clay's strength lets go the reading falls by 700 m/s^2 within the filter's smear;
+    # the residual's running base, dragged down by the fall, raised a "pulse" 1 ms before the
+    # stop, read as a 106 mm grain: mixed at 0.68
+    rep, truth = _report("777003-099")
+    assert truth["soil_class"] == "cohesive"
+    assert rep.soil_class == "cohesive" and rep.grain_size_mm is None  # measured 0.64
+    assert rep.sigma_c_pa == pytest.approx(truth["sigma_c_pa"], rel=0.15)  # measured 107 kPa
+
+
+def test_a_sand_at_speed_is_no_clay_weaker_than_its_liquid_limit() -> None:
+    # a sand at 9.7 m/s whose friction the inertia swamps: the cohesive law fitted it better, with
+    # sigma_c 430 Pa (s_u 0.2 kPa: a slurry), and the report said cohesive at 0.85
+    rep, truth = _report("777003-113")
+    assert truth["soil_class"] == "frictional"
+    assert rep.soil_class == "frictional"
+    assert "low_confidence_class" in rep.flags and rep.class_confidence <= 0.5
+    assert rep.phi_deg == pytest.approx(truth["phi_deg"], abs=3.0)  # measured 37.8 against 37.4
+
+
+def _fit(law: StrengthLaw, chi2: float, sigma_c_pa: float) -> InversionResult:
+    return InversionResult(True, "converged", law, beta=0.05, rho_f_kgm3=1700.0, rho0_kgm3=1615.0,
+                           sigma_c_pa=sigma_c_pa, phi_deg=0.0 if sigma_c_pa else 35.0,
+                           chi2=chi2, sigma_eff_mps2=1.0)
+
+
+@pytest.mark.parametrize("sigma_c_pa", [500.0, 3000.0, 20000.0])
+def test_the_softest_clay_bound(sigma_c_pa: float) -> None:
+    # the cohesive law fits markedly better (delta chi2 of 20 noise variances)
+    fits = {StrengthLaw.FRICTIONAL: _fit(StrengthLaw.FRICTIONAL, 1020.0, 0.0),
+            StrengthLaw.COHESIVE: _fit(StrengthLaw.COHESIVE, 1000.0, sigma_c_pa)}
+    none = Spikes(np.zeros(0), np.zeros(0), 1.0, 0.0)
+    cls = classify(fits, none, 0.5)
+    if sigma_c_pa < SIGMA_C_SOIL_MIN_PA:
+        assert cls.soil_class is SoilClass.FRICTIONAL and cls.law is StrengthLaw.FRICTIONAL
+        assert cls.confidence <= 0.5
+    else:
+        assert cls.soil_class is SoilClass.COHESIVE and cls.confidence > 0.9
+    # under water (fluid mud is ground there) the bound is off
+    wet = classify(fits, none, 0.5, min_sigma_c_pa=0.0)
+    assert wet.soil_class is SoilClass.COHESIVE and wet.confidence > 0.9
