@@ -39,13 +39,14 @@ def _limit(target: float, measured_median: float) -> float:
 def test_main_set_meets_the_targets() -> None:
     _, _, s = _run("main")
     assert s["n"] >= 100
-    assert s["class_accuracy"] >= 0.95, s["class_confusion"]
-    # measured: class 97.5 %, v 0.11 %, z 0.25 %, rho_f 7.9 % / 0.02 %, sigma_c 1.8 %, phi 0.37 deg,
-    # grain 4.0 %
+    # measured 98.3 % (three fresh draws of the same distribution: 96.7, 98.3, 97.5 %)
+    assert s["class_accuracy"] >= 0.96, s["class_confusion"]
+    # measured: v 0.10 %, z 0.25 %, rho_f 7.1 % / 0.02 %, sigma_c 1.8 %, phi 0.37 deg, grain 4.0 %,
+    # pooled coverage 93.3 %
     # (v and z read the gain off the quiet segments: exact here, so that only adds their noise)
-    assert s["v_rel"] <= _limit(0.005, 0.0011)
+    assert s["v_rel"] <= _limit(0.005, 0.0010)
     assert s["depth_rel"] <= _limit(0.005, 0.0025)
-    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.079)
+    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.071)
     assert s["rho_f_rel_given"] <= _limit(0.02, 0.0002)
     assert s["sigma_c_rel"] <= _limit(0.10, 0.018)
     assert s["phi_abs_deg"] <= _limit(2.0, 0.37)
@@ -62,8 +63,8 @@ def test_constants_off_by_their_uncertainty() -> None:
     """mu and K0 each off by a lognormal 20 % draw in the probe file, the gain by a normal 1 %."""
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
-    # measured: class 96.7 %, v 0.68 %, z 0.71 %, rho_f 9.5 %, sigma_c 7.4 %, phi 3.9 deg,
-    # contact 97.5 %
+    # measured: class 97.5 %, v 0.68 %, z 0.68 %, rho_f 9.3 %, sigma_c 7.5 %, phi 3.6 deg,
+    # contact 96.7 %, pooled coverage 88.3 % (three fresh draws: 85.6, 82.3, 89.7 %)
     assert s["v_rel"] <= 0.01 and s["depth_rel"] <= 0.01
     assert s["rho_f_rel_unknown"] <= 0.20
     assert s["sigma_c_rel"] <= _limit(0.20, 0.078)
@@ -84,7 +85,7 @@ def test_the_sensor_envelope_edges() -> None:
     for r in results:
         rep = r.get("unknown") or {}
         assert "no_rest" not in rep.get("flags", []) and rep.get("impact_velocity_mps"), r["id"]
-    # measured: contact 100 %, v 1.47 %, z 1.26 %, v's 90 % interval holds 75 % of the truths
+    # measured: contact 100 %, v 1.48 %, z 1.26 %, v's 90 % interval holds 73 % of the truths
     assert s["contact_within_tol"] >= 0.95
     assert s["v_rel"] <= 0.018 and s["depth_rel"] <= 0.016
     assert s["coverage"]["unknown"]["impact_velocity_mps"]["coverage"] >= 0.70

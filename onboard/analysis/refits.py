@@ -19,7 +19,7 @@ from onboard.analysis.inversion import (
 )
 from onboard.analysis.kinematics import MeasuredImpact
 from onboard.analysis.reporting import without_soil
-from onboard.analysis.uncertainty import combine_sd, kinematic_spread, widen
+from onboard.analysis.uncertainty import Z90, combine_sd, kinematic_spread, widen
 from onboard.analysis.water import pore_density_kgm3
 from onboard.impact import Impact
 from onboard.physics import Probe
@@ -67,11 +67,15 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
 
     for field_name, rel in (("friction_coefficient", unc.friction_rel), ("k0", unc.k0_rel)):
         if rel > 0:
-            # both ways (x (1 + sd) and / (1 + sd)): the properties do not move linearly with a
-            # 20 % change, and the larger of the two changes is what the constant can do
+            # a stated "20 %" is a lognormal sd of 0.2 (a factor known to within x / 1.22, as
+            # the issue's perturbed constants are drawn); both ways, and as far as the 90 %
+            # interval reaches (x and / exp(Z90 sd)): the properties do not move linearly with a
+            # 20-40 % change, and the larger of the two changes, per sd, is what it can do
             c = getattr(probe, field_name)
-            deltas.append(_larger(*(moved(quick(data, dataclasses.replace(probe, **{field_name: c * f})))
-                                    for f in (1 + rel, 1 / (1 + rel)))))
+            f90 = math.exp(Z90 * rel)
+            deltas.append({k: v / Z90 for k, v in _larger(*(
+                moved(quick(data, dataclasses.replace(probe, **{field_name: c * f})))
+                for f in (f90, 1 / f90))).items()})
     e = m.scale_sd  # the gain's sd after the quiet segments' calibration
     if e > 0:
         # a gain off by one sd scales the whole measurement, to first order: the specific force,

@@ -66,14 +66,19 @@ def refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: Inversion
 
 
 #: Rounds of the kinematics measured again from the contact the soil fit moved to.
-REANCHOR_ROUNDS = 2
+REANCHOR_ROUNDS = 3
 #: ... where it moved it by more than this (s) and a sample interval: the fit's shift is a
 #: first-order step from the onset's contact, which falls short when that was far off (a slow
 #: rise under the noise, a grain at entry), and the samples it moved over were not in the fit.
 REANCHOR_MIN_S = 5e-5
 #: A round is kept only where it leaves the fit moving the contact by at most this share of the
-#: move before it (converging rounds on the validation set left 5-45 %).
+#: move before it (converging rounds on the validation set left 5-45 %), or where it fits its
+#: points markedly better (chi2 per point down by this share at least): a contact far off moves
+#: by the fit's whole bound (4.5 mm) two rounds running, but each round fits better (a gravel on
+#: Mars whose onset came 1.9 ms early: chi2 per point 33 -> 4.0), while a shift soaking up a
+#: misfit (a layered ground) fits hardly better (1 %).
 REANCHOR_SHRINK = 0.7
+REANCHOR_BETTER = 0.2
 
 
 def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: FitData,
@@ -81,7 +86,7 @@ def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: Fi
                ) -> tuple[MeasuredImpact, InversionResult, FitData]:
     """The kinematics measured again from the contact the fit found (the onset fit's 1 sd kept),
     and the fit made again on them, while the fit moves the contact by more than REANCHOR_MIN_S
-    and each round by less (REANCHOR_SHRINK) than the last.
+    and each round by less (REANCHOR_SHRINK) than the last or fits better (REANCHOR_BETTER).
     ``grains`` (on ``m``'s grid) stay out of the fits. Returns the last round that fitted."""
     probe, g = cfg.probe, cfg.gravity_mps2
     dt = float(np.median(np.diff(impact.t_s))) if impact.t_s.size > 2 else 1e-4
@@ -102,9 +107,11 @@ def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: Fi
         data2 = data_of(m2, cfg, excluded(clip, impact.t_s, m2, grains, m0))
         start = fit.beta if cfg.rho0_kgm3 is None else None
         fit2 = invert(data2, probe, g, fit.law, cfg.rho0_kgm3, start_beta=start, medium=cfg.medium)
-        # a fit that agrees with the model moves the contact less each round; where it moves
-        # it as far again, the shift soaks up a misfit (ground the model does not explain)
-        if not fit2.success or abs(fit2.contact_shift_m) > REANCHOR_SHRINK * abs(fit.contact_shift_m):
+        # a fit that agrees with the model moves the contact less each round, or fits better;
+        # where it moves it as far again and fits no better, the shift soaks up a misfit
+        shrinks = abs(fit2.contact_shift_m) <= REANCHOR_SHRINK * abs(fit.contact_shift_m)
+        better = fit2.chi2 / data2.t_s.size <= (1 - REANCHOR_BETTER) * fit.chi2 / data.t_s.size
+        if not fit2.success or not (shrinks or better):
             break
         m, fit, data = m2, fit2, data2
     return m, fit, data

@@ -31,7 +31,8 @@ FLOOR_Z_REL = 0.0015
 
 @dataclass(frozen=True, slots=True)
 class ConstantsUncertainty:
-    """Relative 1-sd uncertainty of the constants the inversion takes as known (dimensionless)."""
+    """Relative 1-sd uncertainty of the constants the inversion takes as known (dimensionless):
+    for mu and K0 a lognormal sd (known to a factor exp(sd)), for the gain a normal one."""
 
     friction_rel: float = 0.2
     k0_rel: float = 0.2
