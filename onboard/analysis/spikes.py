@@ -158,6 +158,9 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
     v_pk = np.maximum(v_mps[peaks], 1e-3)
     stage_guard = np.clip(np.maximum(STAGE_GUARD_SAMPLES * dt, STAGE_GUARD_M / v_pk),
                           STAGE_GUARD_MIN_S, GUARD_S)
+    # pulses at entry under the bar still leave the fits (for a grainy soil, Spikes.mask): a
+    # grain met as the cone enters, left in, pulls the fitted contact early
+    entry = peaks[(t_s[peaks] < t_s[0] + GUARD_S) & (hp[peaks] < ENTRY_FACTOR * thr)]
     for zb in boundaries_m:
         tb = float(np.interp(zb, depth_m, t_s)) if depth_m[-1] > zb else math.inf
         guard |= np.abs(t_s[peaks] - tb) < stage_guard
@@ -186,16 +189,22 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
     mask = np.zeros(n, dtype=bool)
     pad = max(1, int(round(0.0002 / dt)))
     areas = np.zeros(peaks.size)
-    for k, pk in enumerate(peaks):
+
+    def extent(pk: int) -> slice:
         lo = pk
         while lo > 0 and above[lo - 1]:
             lo -= 1
         hi = pk
         while hi < n - 1 and above[hi + 1]:
             hi += 1
-        mask[max(lo - pad, 0):hi + pad + 1] = True
-        seg = slice(max(lo - pad, 0), hi + pad + 1)
+        return slice(max(lo - pad, 0), hi + pad + 1)
+
+    for k, pk in enumerate(peaks):
+        seg = extent(int(pk))
+        mask[seg] = True
         areas[k] = float(np.sum(np.clip(hp[seg], 0.0, None))) * dt
+    for pk in entry:
+        mask[extent(int(pk))] = True
     # just before the stop the strength lets go: the reading falls by the whole plateau within
     # the filter's smear, the speed integrated through that smear ends a little late, and the
     # residual's running base, dragged down by the fall, raises a "pulse" before it (a clay's
