@@ -83,3 +83,20 @@ def test_the_softest_clay_bound(sigma_c_pa: float) -> None:
     # under water (fluid mud is ground there) the bound is off
     wet = classify(fits, none, 0.5, min_sigma_c_pa=0.0)
     assert wet.soil_class is SoilClass.COHESIVE and wet.confidence > 0.9
+
+
+def test_a_clipped_grainy_drop_refilled_then_reanchored() -> None:
+    # a clipped mixed soil (a fresh draw's perturbed probe file): the grains' samples, found on
+    # the first measurement's grid, were carried onto the re-anchored one from the refilled
+    # measurement's grid instead, and np.interp raised (the pipeline must never raise)
+    truth = json.loads((CASES / "777005-051.json").read_text())
+    t, a = read_trace_csv(CASES / "777005-051_perturbed.csv")
+    probe = load_probe(CASES / "777005-051_probe_perturbed.toml")
+    for rho0 in (None, truth["rho0_kgm3"]):
+        (res,) = analyze_trace(t, a, AnalysisConfig(probe, truth["gravity_mps2"], rho0_kgm3=rho0,
+                                                    resimulate=False))
+        rep = res.report
+        assert "saturated" in rep.flags
+        # the gain is off by -1.9 % here: measured v -1.5 / -2.0 %, z -0.8 / -1.4 %
+        assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.025)
+        assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.025)

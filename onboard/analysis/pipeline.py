@@ -150,13 +150,14 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     quick = fits[cls.law]
     start = quick.beta if cfg.rho0_kgm3 is None and math.isfinite(quick.beta) else None
     fit = invert(data, probe, g, cls.law, cfg.rho0_kgm3, start_beta=start, medium=med)
+    # the grains' samples, on the grid of the measurement they were found on
+    grains = spikes.mask if spikes.count >= MIN_SPIKES else None
+    m_grains = m
     if clip.clipped and fit.success:
-        grains = spikes.mask if spikes.count >= MIN_SPIKES else None
         impact, m, fit, data, clip = refilled(raw0, impact, m, fit, data, clip, cfg, grains)
         soil_a = soil_accel(m, cfg)
     if fit.success:
-        grains = spikes.mask if spikes.count >= MIN_SPIKES else None
-        m, fit, data = reanchored(impact, m, fit, data, clip, cfg, grains)
+        m, fit, data = reanchored(impact, m, fit, data, clip, cfg, grains, m_grains)
         soil_a = soil_accel(m, cfg)
     report = build_report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
     if layered is not None:

@@ -82,15 +82,17 @@ REANCHOR_BETTER = 0.2
 
 
 def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: FitData,
-               clip: Clipping, cfg: AnalysisConfig, grains: NDArray[np.bool_] | None
+               clip: Clipping, cfg: AnalysisConfig, grains: NDArray[np.bool_] | None,
+               m_grains: MeasuredImpact | None = None
                ) -> tuple[MeasuredImpact, InversionResult, FitData]:
     """The kinematics measured again from the contact the fit found (the onset fit's 1 sd kept),
     and the fit made again on them, while the fit moves the contact by more than REANCHOR_MIN_S
     and each round by less (REANCHOR_SHRINK) than the last or fits better (REANCHOR_BETTER).
-    ``grains`` (on ``m``'s grid) stay out of the fits. Returns the last round that fitted."""
+    ``grains`` (on the grid of ``m_grains``, None: ``m``'s) stay out of the fits. Returns the
+    last round that fitted."""
     probe, g = cfg.probe, cfg.gravity_mps2
     dt = float(np.median(np.diff(impact.t_s))) if impact.t_s.size > 2 else 1e-4
-    m0 = m
+    m0 = m if m_grains is None else m_grains
     for _ in range(REANCHOR_ROUNDS):
         v0 = max(m.impact_velocity_mps, 1e-6)
         shift_s = fit.contact_shift_m / v0
