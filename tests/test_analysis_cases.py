@@ -52,6 +52,15 @@ def test_a_clay_stop_is_no_grain() -> None:
     assert rep.sigma_c_pa == pytest.approx(truth["sigma_c_pa"], rel=0.15)  # measured 107 kPa
 
 
+def test_a_clay_stop_the_kinematics_ran_past_is_no_grain() -> None:
+    # the speed integrated back from the rest hovers about 0 for 5.7 ms past this clay's stop, so
+    # the stop's pulse stood 5.8 ms before the end of the kinematics, clear of a guard counted
+    # from there (mixed, a 102 mm grain): the guard counts from the last moving sample
+    rep, truth = _report("777004-019")
+    assert rep.soil_class == "cohesive" and rep.grain_size_mm is None
+    assert rep.sigma_c_pa == pytest.approx(truth["sigma_c_pa"], rel=0.15)
+
+
 def test_a_sand_at_speed_is_no_clay_weaker_than_its_liquid_limit() -> None:
     # a sand at 9.7 m/s whose friction the inertia swamps: the cohesive law fitted it better, with
     # sigma_c 430 Pa (s_u 0.2 kPa: a slurry), and the report said cohesive at 0.85

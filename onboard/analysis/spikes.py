@@ -150,8 +150,11 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
     # spikes closer than ~0.2 ms are one contact smeared by the anti-alias filter
     dist = max(1, int(round(0.0002 / dt)))
     peaks = _peaks(np.where(moving, hp, 0.0), thr, dist)
+    # the stop: the last moving sample (the kinematics may run on a few ms past it, where the
+    # speed integrated back from the rest hovers about 0)
+    t_end = float(t_s[moving][-1]) if moving.any() else float(t_s[-1])
     # near contact, and in the last instants before the stop (where the strength lets go)
-    guard = (t_s[peaks] < t_s[0] + GUARD_S) | (t_s[peaks] > t_s[-1] - GUARD_S)
+    guard = (t_s[peaks] < t_s[0] + GUARD_S) | (t_s[peaks] > t_end - GUARD_S)
     # a stage boundary's bump: the anti-alias filter's smear of the slope break (a few samples:
     # its corner lies above 0.15 of the rate) and the smooth fit's miss of the break itself (a
     # few mm of depth), 0.3-1 ms: a fixed 1 ms hid a 12 m/s gravel's grains between the two
@@ -210,7 +213,7 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
     # residual's running base, dragged down by the fall, raises a "pulse" before it (a clay's
     # stop read as a 0.1 m grain); a grain there meets a probe too slow to show it. Such a pulse
     # is a step (a stiff layer met at the stop) or nothing (Spikes.without_steps)
-    at_stop = t_s[peaks] > t_s[-1] - END_GUARD_S
+    at_stop = t_s[peaks] > t_end - END_GUARD_S
     return Spikes(depth_m[peaks], hp[peaks], thr,
                   in_spikes / energy if energy > 0 else 0.0, mask, areas, v_mps[peaks],
                   at_stop=at_stop)
