@@ -33,3 +33,30 @@ def test_the_models_fill_takes_its_reading_never_below_the_rail() -> None:
     assert got.velocity_sd_mps == pytest.approx(0.25 * hidden)
     # the parabola's sd is at least half the area under the rail: far wider
     assert clip.velocity_sd_mps > 5 * got.velocity_sd_mps
+
+
+def test_a_long_clip_on_a_2khz_logger_settles_between_the_fills() -> None:
+    """The free-fall-penetrometer logger preset (2 kHz, 18 g channel) on the demo's clay at 3 m/s:
+    its plateau (20 g) is clipped for 11 ms. A larger fill raises the speed and the fit to the
+    faster kinematics reads less in the clip: the plain iteration swung between two fills (223,
+    179, 221, 180 m/s^2) and stopped on the low one, 4.6 % slow with an interval that missed the
+    truth. Damped once the speed turns back, it settles near 199 m/s^2."""
+    from pathlib import Path
+
+    from onboard.analysis.pipeline import AnalysisConfig, analyze_trace
+    from onboard.configfiles import load_probe
+    from sim_sitl.presets import get_preset
+    from sim_sitl.sensor_presets import SENSOR_PRESETS
+    from sim_sitl.synth import synthesize
+
+    probe = load_probe(Path(__file__).resolve().parents[1] / "examples" / "probe_paper.toml")
+    tr = synthesize(get_preset("cohesive"), probe, 3.0, sensor=SENSOR_PRESETS["ffp_logger_2khz"].model,
+                    seed=0, pre_s=0.05, post_s=0.1)
+    (res,) = analyze_trace(tr.t_s, tr.accel_mps2, AnalysisConfig(probe, 9.81, resimulate=False))
+    rep = res.report
+    assert "saturated" in rep.flags
+    lo, hi = rep.intervals["impact_velocity_mps"]
+    assert lo <= 3.0 <= hi
+    # measured: 3.020 m/s, depth 0.0551 m against 0.0546
+    assert rep.impact_velocity_mps == pytest.approx(3.0, rel=0.015)
+    assert rep.penetration_depth_m == pytest.approx(tr.truth["penetration_depth_m"], rel=0.02)

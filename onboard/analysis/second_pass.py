@@ -24,7 +24,7 @@ FloatArray = NDArray[np.float64]
 
 
 #: Rounds of a clipped peak filled by the fitted model (each: fill, kinematics, fit).
-CLIP_REFILLS = 4
+CLIP_REFILLS = 5
 #: The model's fill of a clipped peak is known to this share of the area it adds (1 sd).
 CLIP_MODEL_SD_SHARE = 0.25
 
@@ -39,6 +39,7 @@ def refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: Inversion
     the fits. Returns the last round that fitted."""
     probe, g, water = cfg.probe, cfg.gravity_mps2, cfg.medium.water
     m0 = m
+    swung, last_dv = False, 0.0
     for _ in range(CLIP_REFILLS):
         kin, soil_a = m.kinematics, soil_accel(m, cfg)
         other = other_share(m, cfg, soil_a)
@@ -46,6 +47,11 @@ def refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: Inversion
         if other is not None:
             curve = curve + other  # the reading, not the soil's share alone
         model_raw = np.interp(impact.t_s, kin.t_s + m.t_contact_s, curve) * m.scale + m.bias_mps2
+        if swung:
+            # halfway from the last fill to the model's: a larger fill raises the speed, and the
+            # fit to the faster kinematics reads less in the clip, so the plain iteration can
+            # swing between two fills (a 2 kHz clay clipped for 11 ms: 223, 179, 221, 180 m/s^2)
+            model_raw = 0.5 * (model_raw + clip.accel_mps2)
         new_clip = refill(impact.t_s, raw0, clip, model_raw, CLIP_MODEL_SD_SHARE)
         new_imp = dataclasses.replace(impact, accel_mps2=new_clip.accel_mps2)
         try:
@@ -58,7 +64,10 @@ def refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: Inversion
         fit2 = invert(data2, probe, g, fit.law, cfg.rho0_kgm3, start_beta=start, medium=cfg.medium)
         if not fit2.success:
             break
-        settled = abs(m2.impact_velocity_mps - m.impact_velocity_mps) < 1e-3 * m2.impact_velocity_mps
+        dv = m2.impact_velocity_mps - m.impact_velocity_mps
+        settled = abs(dv) < 1e-3 * m2.impact_velocity_mps
+        swung = swung or dv * last_dv < 0.0  # the speed turned back: damp from here on
+        last_dv = dv
         impact, m, fit, data, clip = new_imp, m2, fit2, data2, new_clip
         if settled:
             break
