@@ -234,13 +234,13 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     n_quiet = pre_raw.size + rest_raw.size
     if descent is Descent.FREE_FALL:
         # free fall (0) and rest (+g) both measure the bias, and their difference the gain
-        if math.isfinite(rest_mean):
+        if math.isfinite(rest_mean) and _rest_reads_high(pre_raw, rest_raw, g, g * gain_sd, corr):
+            # the "rest" still brakes (a slow last creep at low gravity): the free fall alone
+            # gives the bias, which the whole penetration integrates, and no gain is read
+            quiet, n_quiet = pre_raw, pre_raw.size
+        elif math.isfinite(rest_mean):
             scale, scale_sd = _calibrated_gain(pre_raw, rest_raw, g, gain_sd, corr)
             quiet = np.concatenate([pre_raw, rest_raw - g * scale])
-            if _rest_reads_high(pre_raw, rest_raw, g * scale, g * scale_sd, corr):
-                # the "rest" still brakes (a slow last creep at low gravity): the free fall alone
-                # gives the bias, which the whole penetration integrates
-                quiet, n_quiet = pre_raw, pre_raw.size
         else:
             quiet = pre_raw
         bias, pre_level = float(np.mean(quiet)), 0.0
