@@ -168,6 +168,16 @@ REST_HIGH_SD = 2.5
 REST_HIGH_GAIN = 0.02
 
 
+def _quiet_difference(pre_raw: FloatArray, rest_raw: FloatArray, corr: float
+                     ) -> tuple[float, float]:
+    """The rest's mean less the free fall's (m/s^2: g times the gain, plus any surplus the rest
+    holds), and that difference's variance (white noise correlated over ``corr`` samples)."""
+    diff = float(np.mean(rest_raw)) - float(np.mean(pre_raw))
+    var = corr * (_robust_std(pre_raw) ** 2 / pre_raw.size
+                  + _robust_std(rest_raw) ** 2 / rest_raw.size)
+    return diff, var
+
+
 def _rest_reads_high(pre_raw: FloatArray, rest_raw: FloatArray, g_read: float, g_read_sd: float,
                      corr: float) -> bool:
     """Does the rest read higher than the free fall's level plus ``g_read`` (m/s^2, g as the
@@ -175,10 +185,8 @@ def _rest_reads_high(pre_raw: FloatArray, rest_raw: FloatArray, g_read: float, g
     (white noise correlated over ``corr`` samples) and REST_HIGH_GAIN of g?"""
     if pre_raw.size < 10 or rest_raw.size < 10:
         return False
-    diff = float(np.mean(rest_raw)) - g_read - float(np.mean(pre_raw))
-    var = corr * (_robust_std(pre_raw) ** 2 / pre_raw.size
-                  + _robust_std(rest_raw) ** 2 / rest_raw.size) + g_read_sd**2
-    return diff > REST_HIGH_SD * math.sqrt(var) + REST_HIGH_GAIN * g_read
+    diff, var = _quiet_difference(pre_raw, rest_raw, corr)
+    return diff - g_read > REST_HIGH_SD * math.sqrt(var + g_read_sd**2) + REST_HIGH_GAIN * g_read
 
 
 def _calibrated_gain(pre_raw: FloatArray, rest_raw: FloatArray, g: float, gain_sd: float,
@@ -189,9 +197,9 @@ def _calibrated_gain(pre_raw: FloatArray, rest_raw: FloatArray, g: float, gain_s
     segment leaves the stated gain almost as it was; a long quiet one measures it."""
     if gain_sd <= 0.0 or pre_raw.size < 10 or rest_raw.size < 10:
         return 1.0, gain_sd
-    meas = (float(np.mean(rest_raw)) - float(np.mean(pre_raw))) / g
-    var = corr * (_robust_std(pre_raw) ** 2 / pre_raw.size
-                  + _robust_std(rest_raw) ** 2 / rest_raw.size) / (g * g) + GAIN_FLOOR**2
+    diff, diff_var = _quiet_difference(pre_raw, rest_raw, corr)
+    meas = diff / g
+    var = diff_var / (g * g) + GAIN_FLOOR**2
     prior = gain_sd * gain_sd
     if not math.isfinite(meas) or abs(meas - 1.0) > GAIN_OUTLIER_SD * math.sqrt(prior + var):
         return 1.0, gain_sd
