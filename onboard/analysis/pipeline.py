@@ -24,7 +24,7 @@ from onboard.analysis.inversion import (
     invert,
     quick_fits,
 )
-from onboard.analysis.kinematics import Descent, MeasuredImpact, measure
+from onboard.analysis.kinematics import Descent, MeasuredImpact
 from onboard.analysis.layers import (
     MISFIT_PER_BIN,
     MISFIT_SHARE,
@@ -40,7 +40,7 @@ from onboard.analysis.reporting import (
     without_soil,
 )
 from onboard.analysis.result import ImpactAnalysis, Kinematics, ModelFit
-from onboard.analysis.second_pass import clip_time, on_grid, reanchored, refilled
+from onboard.analysis.second_pass import clip_time, measured, on_grid, reanchored, refilled
 from onboard.analysis.shares import other_share, soil_accel
 from onboard.analysis.spikes import Spikes, find_spikes
 from onboard.detect import DetectorConfig, detect_impacts
@@ -73,8 +73,7 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
         flags.add(Flag.SATURATED)
         impact = dataclasses.replace(impact, accel_mps2=clip.accel_mps2)
     try:
-        m = measure(impact, g, probe.cone_length_m, descent_reads_g=not cfg.medium.water,
-                    gain_sd=cfg.uncertainty.gain_rel)
+        m = measured(impact, cfg)
     except (ValueError, IndexError, FloatingPointError):
         yield ImpactAnalysis(empty_report(impact, None, flags | {Flag.FIT_POOR}), None, None)
         return
@@ -122,7 +121,7 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
         layered = _layers(data, smooth, m, cfg, flags)
         if layered is not None:
             spikes = Spikes(np.zeros(0), np.zeros(0), spikes.threshold_mps2, 0.0)
-    min_sc = 0.0 if cfg.medium.water else SIGMA_C_SOIL_MIN_PA
+    min_sc = _softest_clay_pa(cfg)
     cls = classify(fits, spikes, 0.5, spikes.spacing_ratio(probe.mass_kg), min_sc)
     if Flag.MODEL_MISFIT in flags:  # the report shows the homogeneous model's doubt
         cls = dataclasses.replace(cls, confidence=min(cls.confidence, MISFIT_CONFIDENCE))
@@ -203,7 +202,7 @@ def _preliminary(impact: Impact, m: MeasuredImpact, data: FitData, cfg: Analysis
     kin = m.kinematics
     spikes = _spikes_of(rough, kin.t_s, kin.depth_m, kin.v_mps, soil_a, m, cfg, clipped, fluid)
     cls = classify(coarse, spikes, 0.5, spikes.spacing_ratio(cfg.probe.mass_kg),
-                   0.0 if cfg.medium.water else SIGMA_C_SOIL_MIN_PA)
+                   _softest_clay_pa(cfg))
     early = without_soil(build_report(impact, m, coarse.get(cls.law, rough), cls, spikes, set(flags),
                                   soil_a, cfg))
     yield ImpactAnalysis(dataclasses.replace(
@@ -228,6 +227,11 @@ def _layers(data: FitData, fit: InversionResult, m: MeasuredImpact, cfg: Analysi
     if two is not None:
         flags.add(Flag.LAYERED)
     return two
+
+
+def _softest_clay_pa(cfg: AnalysisConfig) -> float:
+    """The weakest cohesive fit that is a clay (Pa): none under water, where fluid mud is ground."""
+    return 0.0 if cfg.medium.water else SIGMA_C_SOIL_MIN_PA
 
 
 def _ends_still(impact: Impact, m: MeasuredImpact, g: float) -> bool:

@@ -18,7 +18,7 @@ from onboard.analysis.model_curve import model_curve
 from onboard.analysis.shares import other_share, soil_accel
 from onboard.impact import Impact
 
-__all__ = ["clip_time", "data_of", "excluded", "on_grid", "reanchored", "refilled"]
+__all__ = ["clip_time", "data_of", "excluded", "measured", "on_grid", "reanchored", "refilled"]
 
 FloatArray = NDArray[np.float64]
 
@@ -37,7 +37,6 @@ def refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: Inversion
     (never below the rail), then the kinematics and the fit again, until the speed settles: the
     fill is the model's, no longer a parabola's guess. ``grains`` (on ``m``'s grid) stay out of
     the fits. Returns the last round that fitted."""
-    probe, g, water = cfg.probe, cfg.gravity_mps2, cfg.medium.water
     m0 = m
     swung, last_dv = False, 0.0
     for _ in range(CLIP_REFILLS):
@@ -55,13 +54,11 @@ def refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: Inversion
         new_clip = refill(impact.t_s, raw0, clip, model_raw, CLIP_MODEL_SD_SHARE)
         new_imp = dataclasses.replace(impact, accel_mps2=new_clip.accel_mps2)
         try:
-            m2 = measure(new_imp, g, probe.cone_length_m, descent_reads_g=not water,
-                         gain_sd=cfg.uncertainty.gain_rel)
+            m2 = measured(new_imp, cfg)
         except (ValueError, IndexError, FloatingPointError):
             break
         data2 = data_of(m2, cfg, excluded(new_clip, impact.t_s, m2, grains, m0))
-        start = fit.beta if cfg.rho0_kgm3 is None else None
-        fit2 = invert(data2, probe, g, fit.law, cfg.rho0_kgm3, start_beta=start, medium=cfg.medium)
+        fit2 = _refit(data2, fit, cfg)
         if not fit2.success:
             break
         dv = m2.impact_velocity_mps - m.impact_velocity_mps
@@ -99,7 +96,6 @@ def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: Fi
     and each round by less (REANCHOR_SHRINK) than the last or fits better (REANCHOR_BETTER).
     ``grains`` (on the grid of ``m_grains``, None: ``m``'s) stay out of the fits. Returns the
     last round that fitted."""
-    probe, g = cfg.probe, cfg.gravity_mps2
     dt = float(np.median(np.diff(impact.t_s))) if impact.t_s.size > 2 else 1e-4
     m0 = m if m_grains is None else m_grains
     for _ in range(REANCHOR_ROUNDS):
@@ -108,16 +104,13 @@ def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: Fi
         if abs(shift_s) <= max(REANCHOR_MIN_S, dt):
             break
         try:
-            m2 = measure(impact, g, probe.cone_length_m, descent_reads_g=not cfg.medium.water,
-                         gain_sd=cfg.uncertainty.gain_rel,
-                         contact=(m.t_contact_s + shift_s, m.contact_sd_s))
+            m2 = measured(impact, cfg, contact=(m.t_contact_s + shift_s, m.contact_sd_s))
         except (ValueError, IndexError, FloatingPointError):
             break
         if m2.kinematics.t_s.size < 20 or not m2.impact_velocity_mps > 0:
             break
         data2 = data_of(m2, cfg, excluded(clip, impact.t_s, m2, grains, m0))
-        start = fit.beta if cfg.rho0_kgm3 is None else None
-        fit2 = invert(data2, probe, g, fit.law, cfg.rho0_kgm3, start_beta=start, medium=cfg.medium)
+        fit2 = _refit(data2, fit, cfg)
         # a fit that agrees with the model moves the contact less each round, or fits better;
         # where it moves it as far again and fits no better, the shift soaks up a misfit
         shrinks = abs(fit2.contact_shift_m) <= REANCHOR_SHRINK * abs(fit.contact_shift_m)
@@ -126,6 +119,23 @@ def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: Fi
             break
         m, fit, data = m2, fit2, data2
     return m, fit, data
+
+
+def measured(impact: Impact, cfg: AnalysisConfig, contact: tuple[float, float] | None = None
+             ) -> MeasuredImpact:
+    """:func:`onboard.analysis.kinematics.measure` as the analysis configures it (gravity, the
+    cone's length, the medium, the gain's stated sd); ``contact`` (s, its 1 sd) instead of the
+    onset fit's. Raises what measure raises."""
+    return measure(impact, cfg.gravity_mps2, cfg.probe.cone_length_m,
+                   descent_reads_g=not cfg.medium.water, gain_sd=cfg.uncertainty.gain_rel,
+                   contact=contact)
+
+
+def _refit(data: FitData, fit: InversionResult, cfg: AnalysisConfig) -> InversionResult:
+    """``fit``'s law fitted again on ``data``, its beta the start where rho0 is free."""
+    start = fit.beta if cfg.rho0_kgm3 is None else None
+    return invert(data, cfg.probe, cfg.gravity_mps2, fit.law, cfg.rho0_kgm3, start_beta=start,
+                  medium=cfg.medium)
 
 
 def data_of(m: MeasuredImpact, cfg: AnalysisConfig, exclude: NDArray[np.bool_] | None
