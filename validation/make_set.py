@@ -8,12 +8,10 @@ NNN_perturbed.csv.gz, oNN.* and index.json.
 
 from __future__ import annotations
 
-import argparse
 import logging
 import sys
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,7 +20,7 @@ from validation import oom
 from validation.batch import Extras, Screened, run, screen
 from validation.distribution import CLASSES, sample
 from validation.setfiles import DropOut, write_drop, write_index
-from validation.traces import FINE_DT_S
+from validation.traces import FINE_DT_S, folder_mb, set_folder, set_parser
 
 log = logging.getLogger(__name__)
 DEFAULT_SEED = 20261216
@@ -77,20 +75,15 @@ def fine_runs(drops: list[Screened], extras_of: Callable[[list[int]], Extras], d
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m validation.make_set", description=__doc__)
-    p.add_argument("--out", default="validation/set", help="output folder (default validation/set)")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED)
+    p = set_parser("python -m validation.make_set", __doc__, "validation/set", DEFAULT_SEED,
+                   raw_description=False)
     p.add_argument("--n-main", type=int, default=120, help="main-set size (default 120)")
     p.add_argument("--no-oom", action="store_true", help="skip the out-of-model set")
     p.add_argument("--dt", type=float, default=FINE_DT_S, help="fine step (s), at most 2e-6")
-    p.add_argument("-v", "--verbose", action="store_true")
     a = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if a.verbose else logging.WARNING,
-                        format="%(asctime)s %(message)s")
     if not 0 < a.dt <= 2e-6:
         p.error(f"--dt: must be in (0, 2e-6] s, got {a.dt}")
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = set_folder(a)
     t_start = time.monotonic()
     rng = np.random.default_rng(a.seed)
     drops = draw_main(rng, a.n_main)
@@ -132,8 +125,7 @@ def main(argv: list[str] | None = None) -> int:
                          "fine_runs_and_files": round(t_end - t_drawn, 1),
                          "total": round(t_end - t_start, 1)}, dt_s=a.dt)
     n_by = {s: sum(1 for e in entries if e["subset"] == s) for s in ("main", "perturbed", "oom")}
-    size = sum(f.stat().st_size for f in out.iterdir() if f.is_file())
-    sys.stdout.write(f"wrote {n_by} to {out} ({size / 1e6:.1f} MB) in {t_end - t_start:.0f} s "
+    sys.stdout.write(f"wrote {n_by} to {out} ({folder_mb(out):.1f} MB) in {t_end - t_start:.0f} s "
                      f"(draw+screen {t_drawn - t_start:.0f} s)\n")
     return 0
 

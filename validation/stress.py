@@ -15,7 +15,6 @@ imports onboard/ or sim_sitl/.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import logging
 import sys
@@ -30,7 +29,18 @@ from validation.distribution import G0_MPS2, DropSpec, sample
 from validation.make_set import fine_runs
 from validation.sensor import anti_alias, decimation
 from validation.setfiles import DropOut, truth_of, write_index
-from validation.traces import FINE_DT_S, fine_signal, probe_toml, read, sensor_of, write_csv, write_json
+from validation.traces import (
+    FINE_DT_S,
+    fine_signal,
+    folder_mb,
+    probe_toml,
+    read,
+    sensor_of,
+    set_folder,
+    set_parser,
+    write_csv,
+    write_json,
+)
 
 log = logging.getLogger(__name__)
 DEFAULT_SEED = 20261220
@@ -98,16 +108,9 @@ def write_stress_drop(out: Path, d: DropOut, gain: float, dt_s: float) -> dict[s
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m validation.stress", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--out", default="validation/stress_set")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED)
-    p.add_argument("-v", "--verbose", action="store_true")
-    a = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if a.verbose else logging.WARNING,
-                        format="%(asctime)s %(message)s")
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
+    a = set_parser("python -m validation.stress", __doc__, "validation/stress_set",
+                   DEFAULT_SEED).parse_args(argv)
+    out = set_folder(a)
     t0 = time.monotonic()
     drops = draw(np.random.default_rng(a.seed))
     t_drawn = time.monotonic()
@@ -130,8 +133,7 @@ def main(argv: list[str] | None = None) -> int:
                          "fine_runs_and_files": round(t_end - t_drawn, 1),
                          "total": round(t_end - t0, 1)}, dt_s=FINE_DT_S,
                 generator="validation.stress")
-    size = sum(f.stat().st_size for f in out.iterdir() if f.is_file())
-    sys.stdout.write(f"wrote {len(entries)} stress drops to {out} ({size / 1e6:.1f} MB) in "
+    sys.stdout.write(f"wrote {len(entries)} stress drops to {out} ({folder_mb(out):.1f} MB) in "
                      f"{t_end - t0:.0f} s\n")
     return 0
 

@@ -4,9 +4,11 @@ ending), through the sensor chain, and the files of the committed set (CSV, trut
 
 from __future__ import annotations
 
+import argparse
 import gzip
 import io
 import json
+import logging
 import math
 from pathlib import Path
 from typing import Any
@@ -94,3 +96,29 @@ def probe_toml(spec: DropSpec, mu: float | None = None, k0: float | None = None,
 
 def write_json(path: Path, obj: dict[str, Any]) -> None:
     path.write_text(json.dumps(obj, indent=1, sort_keys=True, allow_nan=False) + "\n")
+
+
+def set_parser(prog: str, doc: str | None, default_out: str, default_seed: int,
+               raw_description: bool = True) -> argparse.ArgumentParser:
+    """A set generator's command line with what every generator takes: ``--out`` (the folder),
+    ``--seed`` and ``-v``; the generator adds its own options."""
+    p = argparse.ArgumentParser(prog=prog, description=doc, formatter_class=(
+        argparse.RawDescriptionHelpFormatter if raw_description else argparse.HelpFormatter))
+    p.add_argument("--out", default=default_out, help=f"output folder (default {default_out})")
+    p.add_argument("--seed", type=int, default=default_seed)
+    p.add_argument("-v", "--verbose", action="store_true")
+    return p
+
+
+def set_folder(args: argparse.Namespace) -> Path:
+    """Logging as ``-v`` asks (INFO, else WARNING), and the output folder ``--out``, made."""
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(asctime)s %(message)s")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def folder_mb(out: Path) -> float:
+    """The size of the files in ``out`` (MB)."""
+    return sum(f.stat().st_size for f in out.iterdir() if f.is_file()) / 1e6

@@ -20,7 +20,6 @@ The model is :mod:`validation.refmodel` with its water terms; the sensor is this
 
 from __future__ import annotations
 
-import argparse
 import logging
 import math
 import sys
@@ -34,7 +33,7 @@ from numpy.typing import NDArray
 from scipy.signal import butter, sosfilt, sosfilt_zi
 
 from validation.refmodel import ProbeArrays, Run, SoilArrays, WaterArrays, simulate
-from validation.traces import csv_text, write_json
+from validation.traces import csv_text, folder_mb, set_folder, set_parser, write_json
 
 Arr = NDArray[np.float64]
 log = logging.getLogger(__name__)
@@ -253,17 +252,10 @@ def write_drop(out: Path, ident: str, drop: WaterDrop, rms: float, column: NDArr
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m validation.water", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--out", default="validation/water_set")
+    p = set_parser("python -m validation.water", __doc__, "validation/water_set", DEFAULT_SEED)
     p.add_argument("--n", type=int, default=40, help="drops (default 40)")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED)
-    p.add_argument("-v", "--verbose", action="store_true")
     a = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if a.verbose else logging.WARNING,
-                        format="%(asctime)s %(message)s")
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = set_folder(a)
     t0 = time.monotonic()
     drops = draw(np.random.default_rng(a.seed), a.n)
     entries = []
@@ -285,8 +277,7 @@ def main(argv: list[str] | None = None) -> int:
     write_json(out / "index.json", {"generator": "validation.water", "seed": a.seed, "command": command,
                                     "dt_s": FINE_DT_S, "seconds": round(time.monotonic() - t0, 1),
                                     "traces": entries})
-    size = sum(f.stat().st_size for f in out.iterdir() if f.is_file())
-    sys.stdout.write(f"wrote {len(entries)} water drops to {out} ({size / 1e6:.1f} MB) in "
+    sys.stdout.write(f"wrote {len(entries)} water drops to {out} ({folder_mb(out):.1f} MB) in "
                      f"{time.monotonic() - t0:.0f} s\n")
     return 0
 
