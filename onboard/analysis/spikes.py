@@ -180,9 +180,16 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
         # the residual itself (not the high-passed one, whose base catches up with a step)
         before = residual_mps2[max(p - span, 0):max(p - 2 * half, 0)]
         after = residual_mps2[p + 2 * half:p + span + 1]
-        if before.size == 0 or after.size == 0:
+        if after.size == 0:
             return False
-        return wide and median(after) - median(before) < VALLEY_SHARE * hp[p]
+        if before.size:
+            level, height = median(before), float(hp[p])
+        else:
+            # a grain met as the cone enters has no samples before it on the grid: before it the
+            # probe fell free, where the soil's share (so the residual) is nil; the pulse must
+            # stand above that too (the running base's edge can lift a residual that is not)
+            level, height = 0.0, min(float(hp[p]), float(residual_mps2[p]))
+        return wide and height > 0 and median(after) - level < VALLEY_SHARE * height
 
     peaks = peaks[np.array([is_pulse(int(p)) for p in peaks], dtype=bool)] if peaks.size else peaks
     energy = float(np.sum(hp[moving] ** 2))
