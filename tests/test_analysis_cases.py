@@ -109,3 +109,16 @@ def test_a_clipped_grainy_drop_refilled_then_reanchored() -> None:
         # the gain is off by -1.9 % here: measured v -1.5 / -2.0 %, z -0.8 / -1.4 %
         assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.025)
         assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.025)
+
+
+@pytest.mark.parametrize("name", ["777010-062", "777010-073"])
+def test_a_grain_met_as_the_cone_enters_stays_out_of_the_matrix_fit(name: str) -> None:
+    # fast gravels whose first grain touches within 0.5 ms of the cone (073: at once): the pulse
+    # has no grid samples before it, and the spike test, wanting some, let it into the matrix fit,
+    # which moved the contact 0.2-0.34 ms early to take it in (tolerance 0.2 ms at 10 kHz)
+    rep, truth = _report(name)
+    assert rep.soil_class == "gravel"
+    tol = max(1e-4, 2.0 / truth["sensor"]["fs_hz"])
+    # measured: 0.04 ms late on both (about the anti-alias filter's delay)
+    assert abs(rep.t_contact_s - truth["t_contact_s"]) <= 0.5 * tol
+    assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.01)

@@ -60,3 +60,49 @@ def test_a_long_clip_on_a_2khz_logger_settles_between_the_fills() -> None:
     # measured: 3.020 m/s, depth 0.0551 m against 0.0546
     assert rep.impact_velocity_mps == pytest.approx(3.0, rel=0.015)
     assert rep.penetration_depth_m == pytest.approx(tr.truth["penetration_depth_m"], rel=0.02)
+
+
+def test_a_dip_just_under_the_rail_inside_a_pinned_run_is_the_runs() -> None:
+    # an ADC that clips ahead of a digital anti-alias filter rings: one sample of an 11 ms run read
+    # 17.96 g on an 18 g rail, and the run split in two (the second too short to count), leaving
+    # its last pinned samples in the fit as data
+    t, true, raw = _peak(200.0)
+    runs = pinned_runs(raw, None)
+    assert len(runs) == 1
+    i0, i1 = runs[0]
+    dipped = raw.copy()
+    dipped[i1 - 3] = 199.6  # within 1 % of the rail
+    assert pinned_runs(dipped, None) == runs
+    assert pinned_runs(dipped, 200.0) == pinned_runs(raw, 200.0)
+    # a sample well under the rail is a real gap
+    dipped[i1 - 3] = 180.0
+    assert pinned_runs(dipped, None) != runs
+
+
+@pytest.mark.parametrize("seed", [0, 1, 6, 7])
+def test_a_clipped_clay_on_the_2khz_logger_gives_no_confident_soil_at_a_bound(seed: int) -> None:
+    """The logger on the demo's clay at 3 m/s (plateau 20 g on an 18 g channel, 23 of 54 samples
+    pinned): some seeds' fits ended on rho_f's lower bound and phi's upper one, reporting rho0 525
+    [482, 568], phi 50 [50, 50] and sigma_c 10 kPa [9.6, 11.1] against 1750, 0 and 40 kPa. The
+    soil is now either null or its intervals are wide."""
+    from pathlib import Path
+
+    from onboard.analysis.pipeline import AnalysisConfig, analyze_trace
+    from onboard.configfiles import load_probe
+    from sim_sitl.presets import get_preset
+    from sim_sitl.sensor_presets import SENSOR_PRESETS
+    from sim_sitl.synth import synthesize
+
+    probe = load_probe(Path(__file__).resolve().parents[1] / "examples" / "probe_paper.toml")
+    tr = synthesize(get_preset("cohesive"), probe, 3.0, sensor=SENSOR_PRESETS["ffp_logger_2khz"].model,
+                    seed=seed, pre_s=0.05, post_s=0.1)
+    (res,) = analyze_trace(tr.t_s, tr.accel_mps2, AnalysisConfig(probe, 9.81, resimulate=False))
+    rep = res.report
+    assert "saturated" in rep.flags
+    if rep.sigma_c_pa is None:
+        assert rep.rho0_kgm3 is None and rep.phi_deg is None and "rho0_kgm3" not in rep.intervals
+        return
+    lo, hi = rep.intervals["rho0_kgm3"]
+    assert hi / max(lo, 1.0) > 2.0  # measured 3.7 or more
+    s_lo, s_hi = rep.intervals["sigma_c_pa"]
+    assert s_hi / max(s_lo, 1.0) > 2.0

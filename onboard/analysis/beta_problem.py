@@ -202,7 +202,7 @@ class BetaProblem:
         if key not in self._layouts:
             cols = list(law.columns) + ([3] if shift else [])
             tan_max = math.tan(math.radians(PHI_MAX_DEG))
-            bound = {0: _rho_f_bounds(self.rho_w),
+            bound = {0: rho_f_bounds(self.rho_w),
                      1: (0.0, SIGMA_C_MAX_PA), 3: (-SHIFT_MAX_M, SHIFT_MAX_M),
                      2: (0.0, math.inf) if self.rho0 is None else
                      (0.0, max(self.rho0 - self.rho_w, 0.0) * tan_max)}
@@ -211,7 +211,7 @@ class BetaProblem:
                                   np.array([bound[c][1] for c in idx]))
         return self._layouts[key]
 
-def _rho_f_bounds(rho_w: float) -> tuple[float, float]:
+def rho_f_bounds(rho_w: float) -> tuple[float, float]:
     """rho_f's range (kg/m^3): solid fractions 0.2-0.72 of dry grains; under water (rho_w > 0) a
     saturated soil's, from just above the water to 0.72 grains + 0.28 pore water."""
     if rho_w > 0:

@@ -58,7 +58,7 @@ def pinned_runs(raw: FloatArray, full_scale_mps2: float | None) -> list[tuple[in
         return []
     if full_scale_mps2 is not None:
         at = np.abs(raw) >= full_scale_mps2 * (1 - 1e-6)
-        return _runs(at, 1)
+        return _runs(at | _near_rail_gaps(raw, at, full_scale_mps2), 1)
     hi = float(np.max(raw))
     if hi <= 0:
         return []
@@ -66,9 +66,26 @@ def pinned_runs(raw: FloatArray, full_scale_mps2: float | None) -> list[tuple[in
     steps = np.abs(np.diff(raw))
     lsb = float(np.min(steps[steps > 0])) if np.any(steps > 0) else 0.0
     out = []
-    for i0, i1 in _runs(at, 3):
+    for i0, i1 in _runs(at | _near_rail_gaps(raw, at, hi), 3):
         if i0 > 0 and i1 < raw.size and hi - raw[i0 - 1] > 4 * lsb and hi - raw[i1] > 4 * lsb:
             out.append((i0, i1))
+    return out
+
+
+#: A pinned run's samples may dip just below the rail for a sample or two (an ADC that clips ahead
+#: of a digital anti-alias filter rings there): gaps this short and this near the rail are the run's.
+RAIL_GAP_SAMPLES, RAIL_GAP_SHARE = 2, 0.01
+
+
+def _near_rail_gaps(raw: FloatArray, at: NDArray[np.bool_], rail: float) -> NDArray[np.bool_]:
+    """Samples within RAIL_GAP_SHARE of ``rail`` that lie in a gap of at most RAIL_GAP_SAMPLES
+    between samples at it."""
+    near = np.abs(raw) >= abs(rail) * (1.0 - RAIL_GAP_SHARE)
+    idx = np.flatnonzero(at)
+    out = np.zeros(raw.size, dtype=bool)
+    for j0, j1 in zip(idx[:-1], idx[1:], strict=True):
+        if 1 < j1 - j0 <= RAIL_GAP_SAMPLES + 1 and near[j0 + 1:j1].all():
+            out[j0 + 1:j1] = True
     return out
 
 

@@ -9,6 +9,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from onboard.analysis.beta_problem import PHI_MAX_DEG, rho_f_bounds
 from onboard.analysis.config import AnalysisConfig
 from onboard.analysis.estimates import estimates
 from onboard.analysis.fitdata import FitData
@@ -31,8 +32,14 @@ FloatArray = NDArray[np.float64]
 
 #: A changed constant's refit searches beta within its start / span .. start x span.
 CONSTANT_SEARCH_SPAN = 1.5
-#: A clipped peak that hides more than this share of the impact velocity (1 sd) voids the soil fit.
+#: A clipped peak that hides more than this share of the impact velocity (1 sd) voids the soil fit
+#: where the fit cannot say how far the hidden area moves it, ...
 UNTRUSTED_CLIP_SHARE = 0.01
+#: ... and more than this share where the fit ends on a physical bound of rho_f or phi: the fill
+#: (made from the model) and the bound then decide the soil, not the data (a 3 m/s clay on a
+#: 2 kHz 18 g logger, 23 of its 54 samples pinned, read rho_f 532, phi 50, sigma_c 11 kPa against
+#: 1842, 0 and 40 kPa, each interval a few per cent wide)
+BOUND_CLIP_SHARE = 0.005
 _CONSTANT_FIELDS = ("rho_f_kgm3", "rho0_kgm3", "beta", "sigma_c_pa", "phi_deg")
 
 
@@ -110,11 +117,30 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
             if e_iv is not None:
                 iv[key] = list(e_iv)
     out = dataclasses.replace(report, intervals=iv)
-    if clipped_mps > UNTRUSTED_CLIP_SHARE * m.impact_velocity_mps and not clip_ok:
+    v0 = m.impact_velocity_mps
+    if (clipped_mps > UNTRUSTED_CLIP_SHARE * v0 and not clip_ok) or \
+            (clipped_mps > BOUND_CLIP_SHARE * v0 and _confident_at_bound(fit, cfg, iv)):
         # the clipped peak hides too much of the speed, and the fit cannot say how far that moves
-        # the soil's properties: they mean nothing
+        # the soil's properties (or a bound took them): they mean nothing
         return without_soil(out)
     return out
+
+
+#: ... a bound the interval hugs: rho_f's within this factor, phi's within this many degrees.
+BOUND_RHO_F_FACTOR, BOUND_PHI_DEG = 1.5, 5.0
+
+
+def _confident_at_bound(fit: InversionResult, cfg: AnalysisConfig,
+                        iv: dict[str, list[float]]) -> bool:
+    """Did the fit end on rho_f's range's edge or phi's largest value (within 1 %), with a 90 %
+    interval that stays near it (a confident number the bound, not the data, set)?"""
+    lo, hi = rho_f_bounds(cfg.medium.overburden_offset_kgm3)
+    rho_f, r_iv, p_iv = fit.rho_f_kgm3, iv.get("rho_f_kgm3"), iv.get("phi_deg")
+    if not lo * 1.01 < rho_f < hi / 1.01 and r_iv is not None and r_iv[0] > 0 \
+            and r_iv[1] / r_iv[0] < BOUND_RHO_F_FACTOR:
+        return True
+    return fit.phi_deg >= PHI_MAX_DEG / 1.01 and p_iv is not None \
+        and p_iv[1] - p_iv[0] < BOUND_PHI_DEG
 
 
 def _clip_shifted(data: FitData, dv_mps: float, clip_t_s: float) -> FitData:
