@@ -51,7 +51,10 @@ def _close(a: Any, b: Any) -> bool:
 def test_replayed_live_report_equals_offline_analysis(tmp_path: Path) -> None:
     csv, probe = tmp_path / "drop.csv", tmp_path / "probe.toml"
     _trace(csv)
-    probe.write_text(bluedrop_probe_toml())
+    # stated uncertainties other than the defaults: the service must read them from the probe
+    # file as analyze does (it took the defaults, and its intervals differed)
+    probe.write_text(bluedrop_probe_toml() + "friction_coefficient_uncertainty = 0.1\n"
+                     "k0_uncertainty = 0.05\ngain_uncertainty = 0.02\n")
     out = subprocess.run([sys.executable, "-m", "onboard", "analyze", str(csv), "--probe", str(probe),
                           "--json", *FIELD_FLAGS], capture_output=True, text=True, timeout=120,
                          cwd=REPO)  # fmt: skip
@@ -85,6 +88,12 @@ def test_replayed_live_report_equals_offline_analysis(tmp_path: Path) -> None:
     for key in NUMBERS:
         assert _close(live[key], off[key]), f"{key}: live {live[key]} vs offline {off[key]}"
     assert off["q_sbc_max_pa"] is not None and off["s_u_max_pa"] is not None
+    # the intervals too, which carry the stated uncertainties
+    for key in ("rho_f_kgm3", "beta", "sigma_c_pa"):  # the intervals the wire carries
+        lo_hi = off["intervals"].get(key)
+        assert lo_hi is not None, key
+        assert all(_close(x, y) for x, y in zip(live["intervals"][key], lo_hi, strict=True)), \
+            f"{key}: live {live['intervals'][key]} vs offline {lo_hi}"
     # the depth profile came in its own frames after the report: every depth, every quantity
     lp, op = live["profile"], off["profile"]
     assert math.isclose(lp["step_m"], 0.02, rel_tol=1e-6) and op["step_m"] == 0.02

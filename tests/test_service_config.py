@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from onboard.analysis.uncertainty import ConstantsUncertainty
 from onboard.errors import ConfigError
 from onboard.service.config import PAPER_PROBE, load_config
 from onboard.service.params import NAMES, ParamTable
@@ -94,6 +95,26 @@ def test_probe_ids_from_the_file_and_the_flags(tmp_path: Path) -> None:
     assert ident.fixed == (1, 158)
     f.write_text("[service]\nprobe_system_id = 1\nprobe_component_id = 158\nsource = 'highres_imu'\n")
     assert load_config(f).source == "highres_imu"
+
+
+def test_the_probe_files_stated_uncertainties_reach_the_analysis(tmp_path: Path) -> None:
+    # onboard analyze reads them from the probe file; the service took the defaults, so the same
+    # probe file gave other intervals live
+    assert load_config(None).uncertainty == ConstantsUncertainty()
+    probe = tmp_path / "probe.toml"
+    probe.write_text((ROOT / "examples" / "probe_paper.toml").read_text()
+                     + "k0_uncertainty = 0.05\ngain_uncertainty = 0.02\n")
+    f = tmp_path / "svc.toml"
+    f.write_text(f"[service]\nprobe_file = '{probe}'\n")
+    u = load_config(f).uncertainty
+    assert (u.friction_rel, u.k0_rel, u.gain_rel) == (0.2, 0.05, 0.02)
+    f.write_text("[probe]\nmass_kg = 8.0\ndiameter_m = 0.051\ncone_half_angle_deg = 30.0\n"
+                 "aftbody_length_m = 0.4\nfriction_coefficient = 0.3\nk0 = 0.5\n"
+                 "friction_coefficient_uncertainty = 0.1\n")
+    assert load_config(f).uncertainty.friction_rel == 0.1
+    f.write_text(f"[service]\nprobe_file = '{probe}'\n[probe]\nmass_kg = 8.0\n")
+    with pytest.raises(ConfigError, match="probe"):
+        load_config(f)
 
 
 def test_key_file_hex_or_raw(tmp_path: Path) -> None:

@@ -14,7 +14,14 @@ from typing import Any
 from onboard import bounds
 from onboard.analysis.field import CPT_RATE_MPS, RateLaw, RateModel
 from onboard.analysis.field_impact import FieldSettings
-from onboard.configfiles import load_probe, load_signing_key, probe_from_dict, read_toml
+from onboard.analysis.uncertainty import ConstantsUncertainty
+from onboard.configfiles import (
+    load_probe_file,
+    load_signing_key,
+    probe_from_dict,
+    read_toml,
+    uncertainty_from_dict,
+)
 from onboard.detect import WATER_REST_WINDOW_S, DetectorConfig
 from onboard.errors import ConfigError
 from onboard.link.imu import ImuConfig
@@ -57,6 +64,8 @@ class ServiceConfig:
     exit_after_impacts: int | None = None
     duration_s: float | None = None
     medium: Medium = AIR  # water: the drops descend through water (onboard.physics.medium)
+    #: the probe file's stated 1-sd uncertainty of mu, K0 and the gain (defaults where absent)
+    uncertainty: ConstantsUncertainty = field(default_factory=ConstantsUncertainty)
     #: the field outputs of every full report (profile step, medium, N_kt), as ``onboard analyze``'s
     field_settings: FieldSettings = field(default_factory=FieldSettings)
     #: a board with several ranges: sensor id -> full scale (g); empty: one sensor, ``sensor_id``
@@ -236,10 +245,15 @@ def config_from_dict(d: dict[str, Any], overrides: dict[str, Any], base_dir: Pat
     probe_path = path("probe_file")
     if probe_path is not None and "probe" in d:
         raise ConfigError("probe", "give either [probe] or service.probe_file, not both")
+    # the stated uncertainties of mu, K0 and the gain come with the probe, as onboard analyze
+    # reads them: the same probe file gives the same intervals live and offline
+    uncertainty = ConstantsUncertainty()
     if probe_path is not None:
-        probe = load_probe(probe_path)
+        probe, uncertainty = load_probe_file(probe_path)
     elif "probe" in d:
-        probe = probe_from_dict(_section(d, "probe", set(d["probe"])), where="[probe]")
+        section = _section(d, "probe", set(d["probe"]))
+        probe = probe_from_dict(section, where="[probe]")
+        uncertainty = uncertainty_from_dict(section, where="[probe]")
     else:
         probe = PAPER_PROBE
     g = bounds.check("gravity_mps2", _typed("analysis.gravity_mps2", ana.get("gravity_mps2", 9.81), float))
@@ -277,6 +291,7 @@ def config_from_dict(d: dict[str, Any], overrides: dict[str, Any], base_dir: Pat
         exit_after_impacts=svc.get("exit_after_impacts"),
         duration_s=svc.get("duration_s"),
         medium=medium,
+        uncertainty=uncertainty,
         field_settings=_field_settings(ana),
         sensor_ranges=parse_sensor_ranges("sensor_ranges", svc.get("sensor_ranges", {})),
     )
