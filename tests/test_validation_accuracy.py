@@ -39,19 +39,21 @@ def _limit(target: float, measured_median: float) -> float:
 def test_main_set_meets_the_targets() -> None:
     _, _, s = _run("main")
     assert s["n"] >= 100
-    # measured 98.3 % (five fresh draws of the same distribution: 96.7, 99.2, 97.5, 95.0, 95.8 %)
+    # measured 98.3 % (ten fresh draws of the same distribution: 97.5, 99.2, 98.3, 95.0, 95.8,
+    # 97.5, 98.3, 97.5, 99.2, 98.3 %)
     assert s["class_accuracy"] >= 0.96, s["class_confusion"]
-    # measured: v 0.10 %, z 0.25 %, rho_f 7.1 % / 0.02 %, sigma_c 1.8 %, phi 0.37 deg, grain 4.0 %,
-    # pooled coverage 93.7 %
+    # measured: v 0.10 %, z 0.24 %, rho_f 6.8 % / 0.02 %, sigma_c 1.8 %, phi 0.36 deg, grain 3.1 %,
+    # pooled coverage 95.5 %
     # (v and z read the gain off the quiet segments: exact here, so that only adds their noise)
     assert s["v_rel"] <= _limit(0.005, 0.0010)
     assert s["depth_rel"] <= _limit(0.005, 0.0025)
-    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.071)
+    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.068)
     assert s["rho_f_rel_given"] <= _limit(0.02, 0.0002)
     assert s["sigma_c_rel"] <= _limit(0.10, 0.018)
-    assert s["phi_abs_deg"] <= _limit(2.0, 0.37)
-    assert s["grain_rel"] <= _limit(0.15, 0.040)
-    assert s["contact_within_tol"] >= 0.975  # measured 0.992 (one of 120 out)
+    assert s["phi_abs_deg"] <= _limit(2.0, 0.36)
+    assert s["grain_rel"] <= _limit(0.15, 0.031)
+    # measured 1.000 (ten fresh draws: 97.5-100 %, 99.0 % of the 1320 drops of all eleven)
+    assert s["contact_within_tol"] >= 0.975
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
     assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
     # rho0 given: the intervals still carry mu's and K0's stated 20 % (exact here), so they
@@ -63,8 +65,8 @@ def test_constants_off_by_their_uncertainty() -> None:
     """mu and K0 each off by a lognormal 20 % draw in the probe file, the gain by a normal 1 %."""
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
-    # measured: class 97.5 %, v 0.68 %, z 0.68 %, rho_f 9.3 %, sigma_c 7.5 %, phi 3.6 deg,
-    # contact 96.7 %, pooled coverage 88.7 % (five fresh draws: 86.0, 82.8, 89.9, 90.0, 84.6 %)
+    # measured: class 97.5 %, v 0.68 %, z 0.67 %, rho_f 8.3 %, sigma_c 7.5 %, phi 3.6 deg,
+    # contact 97.5 %, pooled coverage 90.1 % (ten fresh draws: 84.2-92.7 %)
     assert s["v_rel"] <= 0.01 and s["depth_rel"] <= 0.01
     assert s["rho_f_rel_unknown"] <= 0.20
     assert s["sigma_c_rel"] <= _limit(0.20, 0.078)
