@@ -53,7 +53,8 @@ class Clipping:
 def pinned_runs(raw: FloatArray, full_scale_mps2: float | None) -> list[tuple[int, int]]:
     """Runs of samples at the sensor's rail. With the full scale known (the wire's scale x 32767): at
     it. Without: three or more samples pinned at the maximum and entered by a jump of several
-    quantisation steps (a smooth peak sampled finely also repeats its top value, but creeps up to it)."""
+    quantisation steps (a smooth peak sampled finely also repeats its top value, but creeps up to it).
+    A sample or two just under the rail between pinned ones belong to the run (_near_rail_gaps)."""
     if raw.size < 5:
         return []
     if full_scale_mps2 is not None:
