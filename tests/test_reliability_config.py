@@ -44,7 +44,7 @@ def test_bad_param_sets_are_refused_by_field_and_the_old_value_stays(tmp_path: P
     try:
         assert gcs.listen(5.0, lambda h: bool(gcs.of("HEARTBEAT")))
         gcs.send(gcs.codec.mav.param_request_list_encode(1, 191), gcs_bind)
-        assert gcs.listen(3.0, lambda h: len(gcs.of("PARAM_VALUE")) >= 16)
+        assert gcs.listen(3.0, lambda h: _all_params(gcs, 0.0))
         before = {p.param_id: p.param_value for p in gcs.of("PARAM_VALUE")}
         for name, value, field in BAD_SETS:
             t = time.monotonic()
@@ -66,7 +66,7 @@ def test_bad_param_sets_are_refused_by_field_and_the_old_value_stays(tmp_path: P
                                              for p in gcs.of("PARAM_VALUE", t)))
         t = time.monotonic()
         gcs.send(gcs.codec.mav.param_request_list_encode(1, 191), gcs_bind)
-        assert gcs.listen(3.0, lambda h: len(gcs.of("PARAM_VALUE", t)) >= 16)
+        assert gcs.listen(3.0, lambda h: _all_params(gcs, t))
         after = {p.param_id: p.param_value for p in gcs.of("PARAM_VALUE", t)}
         svc.popen.terminate()
         assert svc.finish(15.0).clean
@@ -74,6 +74,13 @@ def test_bad_param_sets_are_refused_by_field_and_the_old_value_stays(tmp_path: P
         stop_all([svc])
         gcs.close()
     assert after == {**before, "PRB_DIAM_M": f32(0.06)}
+
+
+def _all_params(gcs: Gcs, since: float) -> bool:
+    """Has every parameter of the table (PARAM_VALUE.param_count of them) come since ``since``?
+    (Waiting for a fixed 16 took the snapshot before the table's last two had arrived.)"""
+    got = gcs.of("PARAM_VALUE", since)
+    return bool(got) and len({p.param_id for p in got}) >= got[0].param_count
 
 
 def _run(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
