@@ -109,12 +109,20 @@ def score(results: Sequence[Mapping[str, Any]], truths: Mapping[str, Mapping[str
     gravel = [(r, t) for r, t in rows if t["soil_class"] == "gravel"]
     out["grain_rel"] = _median([_rel(r.get("unknown"), "grain_size_mm", t["grain"]["d_mm"])
                                 for r, t in gravel])
-    ok_contact = []
+    ok_contact, in_iv, width = [], [], []
     for r, t in rows:
-        tc = _num((r.get("unknown") or {}).get("t_contact_s"))
+        rep = r.get("unknown") or {}
+        tc = _num(rep.get("t_contact_s"))
         tol = max(1e-4, 2.0 / t["sensor"]["fs_hz"])
         ok_contact.append(math.isfinite(tc) and abs(tc - t["t_contact_s"]) <= tol)
+        iv = (rep.get("intervals") or {}).get("t_contact_s")
+        lo, hi = (_num(iv[0]), _num(iv[1])) if iv else (math.nan, math.nan)
+        in_iv.append(lo <= t["t_contact_s"] <= hi)  # a missing interval is a miss
+        width.append((hi - lo) / tol if math.isfinite(hi - lo) else math.inf)
     out["contact_within_tol"] = float(np.mean(ok_contact)) if ok_contact else math.nan
+    # the contact's own 90 % interval: its share of the truths, and its width in tolerances
+    out["contact_interval_coverage"] = float(np.mean(in_iv)) if in_iv else math.nan
+    out["contact_interval_width_tol"] = _median(width)
     out["coverage"] = {mode: _coverage(rows, mode) for mode in ("unknown", "given")}
     return out
 

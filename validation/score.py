@@ -100,7 +100,9 @@ def table(s: dict[str, Any], targets: str) -> str:
             ("beta |err| (sand, clay)", "beta_rel_unknown", True),
             ("sigma_c |err| (clay)", "sigma_c_rel", True),
             ("phi |err| deg (sand)", "phi_abs_deg", False), ("grain size |err| (gravel)", "grain_rel", True),
-            ("contact within max(0.1 ms, 2 samples)", "contact_within_tol", True)]
+            ("contact within max(0.1 ms, 2 samples)", "contact_within_tol", True),
+            ("contact: its 90 % interval covers", "contact_interval_coverage", True),
+            ("contact: interval width / tolerance", "contact_interval_width_tol", False)]
     for label, key, pct in rows:
         if key in tg:
             lim, op = tg[key]

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 from onboard.analysis.classify import MIN_SPIKES, SIGMA_C_SOIL_MIN_PA, classify
 from onboard.analysis.clipping import fill_clipped, pinned_runs
 from onboard.analysis.config import AnalysisConfig
+from onboard.analysis.contact_sd import contact_sd_s
 from onboard.analysis.fitdata import FitData, prepare
 from onboard.analysis.inversion import (
     InversionResult,
@@ -158,6 +159,9 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     if fit.success:
         m, fit, data = reanchored(impact, m, fit, data, clip, cfg, grains, m_grains)
         soil_a = soil_accel(m, cfg)
+        # the contact is the fit's now, and so is its uncertainty
+        m = dataclasses.replace(m, contact_sd_s=contact_sd_s(data, fit, cfg, m, m_grains,
+                                                             _dt(impact.t_s)))
     report = build_report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
     if layered is not None:
         report = dataclasses.replace(report, layers=[x.as_dict() for x in layered.layers])
@@ -232,6 +236,11 @@ def _layers(data: FitData, fit: InversionResult, m: MeasuredImpact, cfg: Analysi
 def _softest_clay_pa(cfg: AnalysisConfig) -> float:
     """The weakest cohesive fit that is a clay (Pa): none under water, where fluid mud is ground."""
     return 0.0 if cfg.medium.water else SIGMA_C_SOIL_MIN_PA
+
+
+def _dt(t_s: FloatArray) -> float:
+    """The sample interval (s)."""
+    return float(np.median(np.diff(t_s))) if t_s.size > 2 else 1e-4
 
 
 def _ends_still(impact: Impact, m: MeasuredImpact, g: float) -> bool:

@@ -66,11 +66,19 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
 
     ref = quick(data, probe)
     base = _fit_values(ref if ref.success else fit)
+    base_shift_m = (ref if ref.success else fit).contact_shift_m
+    v0 = m.impact_velocity_mps
     deltas: list[dict[str, float]] = []
 
     def moved(alt: InversionResult) -> dict[str, float]:
+        if not alt.success:
+            return {}
         vals = _fit_values(alt)
-        return {k: vals[k] - base[k] for k in _CONSTANT_FIELDS} if alt.success else {}
+        out = {k: vals[k] - base[k] for k in _CONSTANT_FIELDS}
+        # the fitted contact moves with the constants too, and the depth measured from it
+        dc_m = alt.contact_shift_m - base_shift_m
+        out["t_contact_s"], out["penetration_depth_m"] = dc_m / max(v0, 1e-6), -dc_m
+        return out
 
     for field_name, rel in (("friction_coefficient", unc.friction_rel), ("k0", unc.k0_rel)):
         if rel > 0:
@@ -106,10 +114,13 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
         extra.pop("phi_deg", None)
     if "rho_f_kgm3" in extra:
         extra["fractional_density"] = extra["rho_f_kgm3"] / (RHO_SOLID_KGM3 - pore_density_kgm3(cfg.medium))
-    extra.update(_kinematic_sd(report, impact, m, clipped_mps, e))
+    kin = _kinematic_sd(report, impact, m, clipped_mps, e)
+    for name in ("t_contact_s", "penetration_depth_m"):  # the measurement's and the fit's shares
+        kin[name] = math.hypot(kin[name], extra.get(name, 0.0))
+    extra.update(kin)
     values = {f.name: getattr(report, f.name) for f in dataclasses.fields(report)
               if isinstance(getattr(report, f.name), float)}
-    iv = widen(report.intervals, values, extra)
+    iv = _filter_delay(widen(report.intervals, values, extra), impact)
     if "sigma_c_pa" in iv:  # the estimates follow the widened strength
         est = estimates(report.sigma_c_pa, report.soil_class, (iv["sigma_c_pa"][0], iv["sigma_c_pa"][1]))
         for key, e_iv in (("cbr", est.cbr_interval), ("resilient_modulus_mpa",
@@ -117,7 +128,6 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
             if e_iv is not None:
                 iv[key] = list(e_iv)
     out = dataclasses.replace(report, intervals=iv)
-    v0 = m.impact_velocity_mps
     if (clipped_mps > UNTRUSTED_CLIP_SHARE * v0 and not clip_ok) or \
             (clipped_mps > BOUND_CLIP_SHARE * v0 and _confident_at_bound(fit, cfg, iv)):
         # the clipped peak hides too much of the speed, and the fit cannot say how far that moves
@@ -168,7 +178,24 @@ def with_kinematics(report: SoilReport, impact: Impact, m: MeasuredImpact, cfg: 
     the soil fit failed: they do not rest on it), as :func:`with_constants` gives them."""
     extra = _kinematic_sd(report, impact, m, clipped_mps, m.scale_sd)
     values = {k: getattr(report, k) for k in extra}
-    return dataclasses.replace(report, intervals=widen(report.intervals, values, extra))
+    return dataclasses.replace(report, intervals=_filter_delay(widen(report.intervals, values, extra),
+                                                               impact))
+
+
+#: The anti-alias filter's delay, unknown to the analysis, at most this many sample intervals: a
+#: Butterworth of order 1 or 2 with its corner at 0.15-0.4 of the rate delays the reading 0.4-1.1
+#: samples (1/(2 pi fc) and sqrt(2)/(2 pi fc)); the contact found on the sensor's clock is late
+#: by as much, so its interval reaches that much earlier.
+FILTER_DELAY_SAMPLES = 1.0
+
+
+def _filter_delay(iv: dict[str, list[float]], impact: Impact) -> dict[str, list[float]]:
+    """The contact time's interval with its lower end FILTER_DELAY_SAMPLES earlier."""
+    t = impact.t_s
+    if "t_contact_s" in iv and t.size > 2:
+        lo, hi = iv["t_contact_s"]
+        iv["t_contact_s"] = [lo - FILTER_DELAY_SAMPLES * float(np.median(np.diff(t))), hi]
+    return iv
 
 
 def _kinematic_sd(report: SoilReport, impact: Impact, m: MeasuredImpact, clipped_mps: float,
