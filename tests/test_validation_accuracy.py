@@ -55,10 +55,10 @@ def test_main_set_meets_the_targets() -> None:
     # measured 1.000 (ten fresh draws: 97.5-100 %, 99.0 % of the 1320 drops of all eleven)
     assert s["contact_within_tol"] >= 0.975
     # the contact's own 90 % interval (the fit's sd, the constants' refits, the unknown filter's
-    # delay): measured 99.2 % of the truths, median width 1.16 tolerances (ten fresh draws:
+    # delay): measured 99.2 % of the truths, median width 1.15 tolerances (ten fresh draws:
     # 97.5-100 %, 1.02-1.13)
     assert s["contact_interval_coverage"] >= 0.90
-    assert s["contact_interval_width_tol"] <= 2.0 * 1.16
+    assert s["contact_interval_width_tol"] <= 2.0 * 1.15
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
     assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
     # rho0 given: the intervals still carry mu's and K0's stated 20 % (exact here), so they
@@ -77,7 +77,7 @@ def test_constants_off_by_their_uncertainty() -> None:
     assert s["sigma_c_rel"] <= _limit(0.20, 0.078)
     assert s["phi_abs_deg"] <= 5.0
     assert s["contact_within_tol"] >= 0.95
-    # measured 98.3 % of the truths in the contact's interval, median width 1.17 tolerances
+    # measured 97.5 % of the truths in the contact's interval, median width 1.17 tolerances
     assert s["contact_interval_coverage"] >= 0.90
     assert s["contact_interval_width_tol"] <= 2.0 * 1.17
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
