@@ -57,6 +57,12 @@ class MeasuredImpact:
     noise_corr_samples: float = 1.0  # the noise's correlation length (samples): 1 + 2 sum of rho
 
 
+def sample_interval_s(t_s: FloatArray, default_s: float = 1e-4) -> float:
+    """A trace's sample interval (s): the median step of ``t_s``, ``default_s`` with fewer than
+    three samples."""
+    return float(np.median(np.diff(t_s))) if t_s.size > 2 else default_s
+
+
 def _robust_std(x: FloatArray) -> float:
     return 1.4826 * median(np.abs(x - median(x))) if x.size else math.nan
 
@@ -178,26 +184,20 @@ def _quiet_difference(pre_raw: FloatArray, rest_raw: FloatArray, corr: float
     return diff, var
 
 
-def _rest_reads_high(pre_raw: FloatArray, rest_raw: FloatArray, g_read: float, g_read_sd: float,
-                     corr: float) -> bool:
+def _rest_reads_high(diff: float, var: float, g_read: float, g_read_sd: float) -> bool:
     """Does the rest read higher than the free fall's level plus ``g_read`` (m/s^2, g as the
-    sensor reads it, known to ``g_read_sd``) by more than REST_HIGH_SD sd of that difference
-    (white noise correlated over ``corr`` samples) and REST_HIGH_GAIN of g?"""
-    if pre_raw.size < 10 or rest_raw.size < 10:
-        return False
-    diff, var = _quiet_difference(pre_raw, rest_raw, corr)
+    sensor reads it, known to ``g_read_sd``) by more than REST_HIGH_SD sd of that difference and
+    REST_HIGH_GAIN of g? ``diff`` and ``var``: the quiet segments' :func:`_quiet_difference`."""
     return diff - g_read > REST_HIGH_SD * math.sqrt(var + g_read_sd**2) + REST_HIGH_GAIN * g_read
 
 
-def _calibrated_gain(pre_raw: FloatArray, rest_raw: FloatArray, g: float, gain_sd: float,
-                     corr: float) -> tuple[float, float]:
+def _calibrated_gain(diff: float, diff_var: float, g: float, gain_sd: float) -> tuple[float, float]:
     """(gain, its 1 sd), both relative to the nominal: the stated gain (1 +- ``gain_sd``) combined,
-    by their variances, with what the quiet segments read, (rest mean - free-fall mean) / g. Its sd
-    is the two means' (white noise correlated over ``corr`` samples). A short or noisy quiet
+    by their variances, with what the quiet segments read, (rest mean - free-fall mean) / g
+    (``diff``, its variance ``diff_var``: :func:`_quiet_difference`). A short or noisy quiet
     segment leaves the stated gain almost as it was; a long quiet one measures it."""
-    if gain_sd <= 0.0 or pre_raw.size < 10 or rest_raw.size < 10:
+    if gain_sd <= 0.0:
         return 1.0, gain_sd
-    diff, diff_var = _quiet_difference(pre_raw, rest_raw, corr)
     meas = diff / g
     var = diff_var / (g * g) + GAIN_FLOOR**2
     prior = gain_sd * gain_sd
@@ -242,12 +242,16 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     n_quiet = pre_raw.size + rest_raw.size
     if descent is Descent.FREE_FALL:
         # free fall (0) and rest (+g) both measure the bias, and their difference the gain
-        if math.isfinite(rest_mean) and _rest_reads_high(pre_raw, rest_raw, g, g * gain_sd, corr):
+        # (read where both hold 10 samples or more)
+        qd = _quiet_difference(pre_raw, rest_raw, corr) \
+            if math.isfinite(rest_mean) and pre_raw.size >= 10 else None
+        if qd is not None and _rest_reads_high(*qd, g, g * gain_sd):
             # the "rest" still brakes (a slow last creep at low gravity): the free fall alone
             # gives the bias, which the whole penetration integrates, and no gain is read
             quiet, n_quiet = pre_raw, pre_raw.size
         elif math.isfinite(rest_mean):
-            scale, scale_sd = _calibrated_gain(pre_raw, rest_raw, g, gain_sd, corr)
+            if qd is not None:
+                scale, scale_sd = _calibrated_gain(*qd, g, gain_sd)
             quiet = np.concatenate([pre_raw, rest_raw - g * scale])
         else:
             quiet = pre_raw

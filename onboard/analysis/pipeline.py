@@ -25,7 +25,7 @@ from onboard.analysis.inversion import (
     invert,
     quick_fits,
 )
-from onboard.analysis.kinematics import Descent, MeasuredImpact
+from onboard.analysis.kinematics import Descent, MeasuredImpact, sample_interval_s
 from onboard.analysis.layers import (
     MISFIT_PER_BIN,
     MISFIT_SHARE,
@@ -161,7 +161,7 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
         soil_a = soil_accel(m, cfg)
         # the contact is the fit's now, and so is its uncertainty
         m = dataclasses.replace(m, contact_sd_s=contact_sd_s(data, fit, cfg, m, m_grains,
-                                                             _dt(impact.t_s)))
+                                                             sample_interval_s(impact.t_s)))
     report = build_report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
     if layered is not None:
         report = dataclasses.replace(report, layers=[x.as_dict() for x in layered.layers])
@@ -238,15 +238,10 @@ def _softest_clay_pa(cfg: AnalysisConfig) -> float:
     return 0.0 if cfg.medium.water else SIGMA_C_SOIL_MIN_PA
 
 
-def _dt(t_s: FloatArray) -> float:
-    """The sample interval (s)."""
-    return float(np.median(np.diff(t_s))) if t_s.size > 2 else 1e-4
-
-
 def _ends_still(impact: Impact, m: MeasuredImpact, g: float) -> bool:
     """Does a record without a full rest window still end with the probe still (its last 5 ms read
     +g within the noise)? Then the integration back from the end holds."""
-    dt = float(np.median(np.diff(impact.t_s))) if impact.t_s.size > 2 else 1e-4
+    dt = sample_interval_s(impact.t_s)
     n = max(int(0.005 / dt), 10)
     if impact.t_s.size < 3 * n:
         return False
@@ -264,7 +259,7 @@ def _spikes_of(both: InversionResult, t: FloatArray, z: FloatArray, v: FloatArra
         return Spikes(np.zeros(0), np.zeros(0), math.inf, 0.0)
     zz = z - both.contact_shift_m
     model = model_curve(both, z, v, t, soil_a, cfg, fluid)
-    w = max(1, int(round(0.001 / (float(np.median(np.diff(t))) if t.size > 2 else 1e-4))))
+    w = max(1, int(round(0.001 / sample_interval_s(t))))
     resid = soil_a - model
     if clipped is not None:
         near = np.convolve(clipped.astype(float), np.ones(2 * w + 1), mode="same") > 0
@@ -283,7 +278,7 @@ def model_fit(report: SoilReport, cfg: AnalysisConfig, kinematics: Kinematics | 
     measurement and its partition, for pictures and recordings. None where the report has no
     fitted soil."""
     t = kinematics.t_s if kinematics is not None else np.zeros(0)
-    dt_s = float(np.median(np.diff(t))) if t.size > 2 else 5e-5
+    dt_s = sample_interval_s(t, 5e-5)
     rho0, beta, v0 = report.rho0_kgm3, report.beta, report.impact_velocity_mps
     if rho0 is None or beta is None or not (math.isfinite(rho0) and math.isfinite(beta)):
         return None

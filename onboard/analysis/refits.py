@@ -18,7 +18,7 @@ from onboard.analysis.inversion import (
     StrengthLaw,
     invert,
 )
-from onboard.analysis.kinematics import MeasuredImpact
+from onboard.analysis.kinematics import MeasuredImpact, sample_interval_s
 from onboard.analysis.reporting import without_soil
 from onboard.analysis.uncertainty import Z90, combine_sd, kinematic_spread, widen
 from onboard.analysis.water import pore_density_kgm3
@@ -65,8 +65,8 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
                       search_span=span, medium=cfg.medium)
 
     ref = quick(data, probe)
-    base = _fit_values(ref if ref.success else fit)
-    base_shift_m = (ref if ref.success else fit).contact_shift_m
+    base_fit = ref if ref.success else fit
+    base, base_shift_m = _fit_values(base_fit), base_fit.contact_shift_m
     v0 = m.impact_velocity_mps
     deltas: list[dict[str, float]] = []
 
@@ -194,7 +194,7 @@ def _filter_delay(iv: dict[str, list[float]], impact: Impact) -> dict[str, list[
     t = impact.t_s
     if "t_contact_s" in iv and t.size > 2:
         lo, hi = iv["t_contact_s"]
-        iv["t_contact_s"] = [lo - FILTER_DELAY_SAMPLES * float(np.median(np.diff(t))), hi]
+        iv["t_contact_s"] = [lo - FILTER_DELAY_SAMPLES * sample_interval_s(t), hi]
     return iv
 
 
@@ -202,7 +202,7 @@ def _kinematic_sd(report: SoilReport, impact: Impact, m: MeasuredImpact, clipped
                   gain_rel: float) -> dict[str, float]:
     """1 sd of the impact velocity (m/s), depth (m) and contact time (s): the kinematics' own
     spread (onboard.analysis.uncertainty.kinematic_spread) and a clipped peak's filled area."""
-    dt = float(np.median(np.diff(impact.t_s))) if impact.t_s.size > 2 else 1e-4
+    dt = sample_interval_s(impact.t_s)
     ks = kinematic_spread(m.impact_velocity_mps, report.penetration_depth_m, m.integration_s,
                           m.contact_sd_s, m.bias_sd_mps2, m.noise_mps2, dt, gain_rel)
     return {"impact_velocity_mps": math.hypot(ks.impact_velocity_mps, clipped_mps),

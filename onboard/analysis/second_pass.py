@@ -13,7 +13,7 @@ from onboard.analysis.clipping import Clipping, refill
 from onboard.analysis.config import AnalysisConfig
 from onboard.analysis.fitdata import FitData, prepare
 from onboard.analysis.inversion import InversionResult, invert
-from onboard.analysis.kinematics import MeasuredImpact, measure
+from onboard.analysis.kinematics import MeasuredImpact, measure, sample_interval_s
 from onboard.analysis.model_curve import model_curve
 from onboard.analysis.shares import other_share, soil_accel
 from onboard.impact import Impact
@@ -96,7 +96,7 @@ def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: Fi
     and each round by less (REANCHOR_SHRINK) than the last or fits better (REANCHOR_BETTER).
     ``grains`` (on the grid of ``m_grains``, None: ``m``'s) stay out of the fits. Returns the
     last round that fitted."""
-    dt = float(np.median(np.diff(impact.t_s))) if impact.t_s.size > 2 else 1e-4
+    dt = sample_interval_s(impact.t_s)
     m0 = m if m_grains is None else m_grains
     for _ in range(REANCHOR_ROUNDS):
         v0 = max(m.impact_velocity_mps, 1e-6)
