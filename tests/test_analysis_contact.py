@@ -76,13 +76,14 @@ def test_a_fit_that_does_not_converge_on_its_contact_keeps_the_first() -> None:
 
 def test_a_layered_ground_keeps_the_first_contact() -> None:
     # o01, clay over soft sand: the homogeneous fit moves the contact 4.5 mm early, and from
-    # there 4.5 mm again (followed, the contact ran 3.0 ms early and the depth 1.1 % deep)
+    # there 4.5 mm again (followed, the contact ran 3.0 ms early and the depth 1.1 % deep); the
+    # first fit's shift alone still put it 0.85 ms early: on a misfit the onset's contact stands
     t, a, probe, truth = _load("o01")
     g = truth["gravity_mps2"]
     (res,) = analyze_trace(t, a, AnalysisConfig(probe, g, resimulate=False))
     rep = res.report
     assert "layered" in rep.flags
-    # measured: 0.85 ms early, depth 0.8661 m against 0.8652
-    assert abs(rep.t_contact_s - truth["t_contact_s"]) < 1.5e-3
-    assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.004)
+    # measured: 0.21 ms late, depth 0.8616 m against 0.8652 (-0.42 %)
+    assert abs(rep.t_contact_s - truth["t_contact_s"]) < 0.25e-3
+    assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.006)
     assert math.isfinite(rep.impact_velocity_mps)

@@ -110,16 +110,25 @@ def _oom(kind: str) -> list[tuple[dict[str, Any], dict[str, Any]]]:
 
 @pytest.mark.parametrize("kind", ["no_rest", "clipped", "rebound", "slow_onset"])
 def test_out_of_model_never_confidently_wrong(kind: str) -> None:
-    """No rest at the end: no speed, depth or soil. A clipped peak: flagged, the speed interval
-    holds the truth and the speed is within 1 %, any soil property has its interval. A rebound
-    or a slow onset: the speed interval holds the truth and the depth is within 10 %."""
+    """No rest at the end (the record ends 0.5-5 ms after the stop): flagged; where the samples
+    after the stop read +g (0.3 ms and 4 samples at least) the speed integrated back from the end
+    holds the truth in its interval, else no speed, depth or soil. A clipped peak: flagged, the
+    speed interval holds the truth and the speed is within 1 %, any soil property has its
+    interval. A rebound or a slow onset: the speed interval holds the truth and the depth is
+    within 10 %. Every contact keeps its interval, which holds the truth."""
     cases = _oom(kind)
     assert len(cases) >= 3
+    if kind == "no_rest":  # measured: 2 of 3 (4.6 and 1.8 ms of rest; not the one of 0.6 ms)
+        assert sum(1 for rep, _ in cases if rep.get("impact_velocity_mps") is not None) >= 2
     for rep, t in cases:
         v, iv = rep.get("impact_velocity_mps"), rep.get("intervals") or {}
+        lo, hi = iv["t_contact_s"]
+        assert lo <= t["t_contact_s"] <= hi, (t["id"], lo, t["t_contact_s"], hi)
         if kind == "no_rest":
-            assert "no_rest" in rep["flags"] and v is None and rep.get("rho_f_kgm3") is None
-            continue
+            assert "no_rest" in rep["flags"]
+            if v is None:
+                assert rep.get("rho_f_kgm3") is None and rep.get("penetration_depth_m") is None
+                continue
         lo, hi = iv["impact_velocity_mps"]
         assert lo <= t["v0_mps"] <= hi, (t["id"], lo, t["v0_mps"], hi)
         if kind == "clipped":
@@ -136,10 +145,23 @@ def test_out_of_model_never_confidently_wrong(kind: str) -> None:
 
 def test_a_two_layer_ground_is_flagged_where_the_trace_shows_it() -> None:
     """Clay over sand and sand over clay: at least the one whose residual shows the interface is
-    flagged and reported as two layers with the interface in the penetrated range (measured: 1 of
-    4; the other three are read as gravel or a deep single layer: docs/analysis.md)."""
+    flagged and reported as two layers with the interface in the penetrated range (measured: 3 of
+    4; the fourth, sand over a stiff clay met 3 mm before the stop, reads as gravel with
+    ``model_misfit``)."""
     found = [(rep, t) for rep, t in _oom("layered") if "layered" in rep.get("flags", [])]
     assert found
     for rep, _t in found:
         assert len(rep["layers"]) == 2 and rep["class_confidence"] < 0.6
         assert 0 < rep["layers"][1]["top_m"] < rep["penetration_depth_m"]
+
+
+def test_a_misfit_does_not_move_the_contact() -> None:
+    """Where the homogeneous model does not explain the trace, the soil fit's contact shift soaks
+    up the misfit (2.4-8.5 tolerances early on these four): the onset's contact is reported
+    (measured 0.23-2.12 tolerances off), its interval reaching the fitted one."""
+    for rep, t in _oom("layered"):
+        assert "model_misfit" in rep["flags"], t["id"]
+        tol = max(1e-4, 2.0 / t["sensor"]["fs_hz"])
+        assert abs(rep["t_contact_s"] - t["t_contact_s"]) <= 2.5 * tol, t["id"]
+        lo, hi = rep["intervals"]["t_contact_s"]
+        assert lo <= t["t_contact_s"] <= hi, t["id"]

@@ -36,12 +36,20 @@ from onboard.analysis.layers import (
 from onboard.analysis.model_curve import model_curve
 from onboard.analysis.refits import with_constants, with_kinematics
 from onboard.analysis.reporting import (
+    at_onset_contact,
     build_report,
     empty_report,
     without_soil,
 )
 from onboard.analysis.result import ImpactAnalysis, Kinematics, ModelFit
-from onboard.analysis.second_pass import clip_time, measured, on_grid, reanchored, refilled
+from onboard.analysis.second_pass import (
+    clip_time,
+    measured,
+    on_grid,
+    reanchored,
+    refilled,
+    soaks_misfit,
+)
 from onboard.analysis.shares import other_share, soil_accel
 from onboard.analysis.spikes import Spikes, find_spikes
 from onboard.detect import DetectorConfig, detect_impacts
@@ -99,7 +107,10 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
         # the speed is integrated back from a rest that is not there: nothing of it can be trusted
         blank = dataclasses.replace(m, impact_velocity_mps=math.nan, penetration_depth_m=math.nan,
                                     duration_s=math.nan)
-        yield ImpactAnalysis(empty_report(impact, blank, flags), kin, None)
+        # the contact needs no rest: it keeps its interval
+        rep = with_kinematics(empty_report(impact, blank, flags), impact, blank, cfg, 0.0)
+        iv = {k: v for k, v in rep.intervals.items() if all(map(math.isfinite, v))}
+        yield ImpactAnalysis(dataclasses.replace(rep, intervals=iv), kin, None)
         return
     soil_a = soil_accel(m, cfg)
     # the pinned samples' true values are unknown: the fits leave them out
@@ -163,6 +174,9 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
         m = dataclasses.replace(m, contact_sd_s=contact_sd_s(data, fit, cfg, m, m_grains,
                                                              sample_interval_s(impact.t_s)))
     report = build_report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
+    if fit.success and Flag.MODEL_MISFIT in flags \
+            and soaks_misfit(m, fit, sample_interval_s(impact.t_s)):
+        report = at_onset_contact(report, m)
     if layered is not None:
         report = dataclasses.replace(report, layers=[x.as_dict() for x in layered.layers])
     if fit.success:
@@ -238,15 +252,29 @@ def _softest_clay_pa(cfg: AnalysisConfig) -> float:
     return 0.0 if cfg.medium.water else SIGMA_C_SOIL_MIN_PA
 
 
+#: A record that ends soon after the stop (no rest window) still gives the speed, integrated back
+#: from its end, where its last samples read +g within the noise: at least this long (s) and this
+#: many samples after the last one that brakes (over STILL_BRAKE_SD noise sd above +g), less
+#: STILL_SETTLE_SAMPLES for the anti-alias filter's tail. A probe still braking at the end of the
+#: record reads well above +g there, and leaves no such tail.
+STILL_TAIL_S = 3e-4
+STILL_TAIL_SAMPLES = 4
+STILL_SETTLE_SAMPLES = 2
+STILL_BRAKE_SD = 4.0
+
+
 def _ends_still(impact: Impact, m: MeasuredImpact, g: float) -> bool:
-    """Does a record without a full rest window still end with the probe still (its last 5 ms read
-    +g within the noise)? Then the integration back from the end holds."""
+    """Does a record without a full rest window still end with the probe still (its samples after
+    the last braking one read +g within the noise)? Then the integration back from the end holds."""
     dt = sample_interval_s(impact.t_s)
-    n = max(int(0.005 / dt), 10)
-    if impact.t_s.size < 3 * n:
+    a = (impact.accel_mps2 - m.bias_mps2) / m.scale - g
+    floor = max(0.1 * G0_MPS2, STILL_BRAKE_SD * m.noise_mps2)
+    braking = np.flatnonzero(a > floor)
+    i0 = int(braking[-1]) + 1 + STILL_SETTLE_SAMPLES if braking.size else a.size
+    tail = a[i0:]
+    if tail.size < max(STILL_TAIL_SAMPLES, int(round(STILL_TAIL_S / dt))):
         return False
-    tail = (impact.accel_mps2[-n:] - m.bias_mps2) / m.scale - g
-    tol = max(0.1 * G0_MPS2, 4.0 * m.noise_mps2 / math.sqrt(max(n / 4.0, 1.0)))
+    tol = max(0.1 * G0_MPS2, 4.0 * m.noise_mps2 * math.sqrt(m.noise_corr_samples / tail.size))
     return abs(float(np.mean(tail))) <= tol
 
 

@@ -58,6 +58,13 @@ def without_soil(report: SoilReport) -> SoilReport:
                                resilient_modulus_mpa=None, grain_size_mm=None)
 
 
+def at_onset_contact(report: SoilReport, m: MeasuredImpact) -> SoilReport:
+    """The report with the contact, depth and duration of the measurement (the onset fit's
+    contact) instead of the soil fit's."""
+    return dataclasses.replace(report, t_contact_s=m.t_contact_s,
+                               penetration_depth_m=m.penetration_depth_m, duration_s=m.duration_s)
+
+
 #: Grain size from spikes: relative sd of what the spacing (gravel: contacts about one diameter
 #: apart) and the impulse (mixed: the effective mass assumed) say of the diameter, beyond their scatter.
 GRAIN_SPACING_SD = 0.12
