@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import cumulative_trapezoid
 
+from onboard.analysis.level_change import last_level_start
 from onboard.analysis.onset import robust_onset
 from onboard.analysis.order_stats import median
 from onboard.analysis.result import Kinematics
@@ -131,10 +132,21 @@ def _first_stop(t: FloatArray, raw: FloatArray, i_trig: int, i_stop: int,
     return j
 
 
-def _onset_guess(raw: FloatArray, i_trig: int, dt: float) -> int:
-    """Index where the smoothed trace, walked back from the trigger, meets the quiet level."""
+def _after_release(x: FloatArray, dt: float, g: float) -> FloatArray:
+    """The samples of ``x`` after its last step in level where those read free fall: a probe that
+    hung (+g) before it was let go. A steady descent (+g throughout, or trending towards it) is
+    kept whole."""
+    cut = x[last_level_start(x, dt):]
+    return cut if cut.size < x.size and _descent_of(cut, g) is Descent.FREE_FALL else x
+
+
+def _onset_guess(raw: FloatArray, i_trig: int, dt: float, g: float | None = None) -> int:
+    """Index where the smoothed trace, walked back from the trigger, meets the quiet level: with
+    ``g`` (m/s^2), that of the free fall after a release (:func:`_after_release`)."""
     w = max(int(0.0005 / dt), 1)
     quiet = raw[: max(i_trig - int(0.01 / dt), w + 8)]
+    if g is not None:
+        quiet = _after_release(quiet, dt, g)
     head = quiet[: max(quiet.size // 2, 8)]
     level, noise = float(np.median(head)), _robust_std(head)
     seg = raw[: i_trig + 1]
@@ -227,11 +239,14 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
 
     # Quiet segments: before the onset and after the stop. The onset is found walking back from the
     # trigger on a smoothed trace to where it meets the quiet level; contact lies a little before it.
-    i_onset = _onset_guess(raw, i_trig, dt)
+    i_onset = _onset_guess(raw, i_trig, dt, g if descent_reads_g else None)
     lead = max(int(0.25 * (i_trig - i_onset)), int(0.001 / dt))
     # only the last 50 ms before contact: earlier the probe may still have hung (+g) before release
     pre_end = max(i_onset - lead, 0)
     pre_raw = raw[max(pre_end - int(0.05 / dt), 0): pre_end]
+    if descent_reads_g:
+        # ... and after the release where it hung within them (it read +g there, not 0)
+        pre_raw = _after_release(pre_raw, dt, g)
     i_stop = _first_stop(t, raw, i_trig, i_stop, descent_reads_g)
     rest_raw = raw[i_stop + int(0.003 / dt):] if Flag.NO_REST not in flags else raw[:0]
     pre_med = float(np.median(pre_raw)) if pre_raw.size else math.nan

@@ -93,15 +93,13 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
         # water entry (or the probe stood up on deck): the "rest" after it is the descent
         yield ImpactAnalysis(empty_report(impact, m, flags | {Flag.NOT_AN_IMPACT}), kin, None)
         return
-    if kin.t_s.size < 20 or not m.impact_velocity_mps > 0:
-        if m.impact_velocity_mps <= 0:
-            # the probe ended faster than it began (a pull, a water entry): not an impact
-            flags.add(Flag.NOT_AN_IMPACT)
-        yield ImpactAnalysis(empty_report(impact, m, flags | {Flag.FIT_POOR}), kin, None)
-        return
     if m.impact_velocity_mps < MIN_IMPACT_SPEED_MPS:
-        # a knock while handled or hanging: no penetration to analyse
+        # a knock while handled, hanging or at rest (however few its samples), or the probe ended
+        # faster than it began (a pull, a water entry): no penetration to analyse
         yield ImpactAnalysis(empty_report(impact, m, flags | {Flag.NOT_AN_IMPACT}), kin, None)
+        return
+    if kin.t_s.size < 20 or not m.impact_velocity_mps > 0:
+        yield ImpactAnalysis(empty_report(impact, m, flags | {Flag.FIT_POOR}), kin, None)
         return
     if Flag.NO_REST in flags and not _ends_still(impact, m, g):
         # the speed is integrated back from a rest that is not there: nothing of it can be trusted

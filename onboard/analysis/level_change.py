@@ -1,0 +1,61 @@
+"""Where the quiet stretch before contact begins (pure): the last change of level in a trace.
+
+A probe hung from a hand, a frame or a winch reads +g until it is let go, then 0 in free fall; a
+knock while it is handled reads anything. Only the free fall sets the bias (it reads 0), so the
+samples taken for it must start after the release. The release is a step in the mean: the split
+of the segment whose two means differ by the most standard errors (the one-change-point test),
+repeated on what follows while a step stands out.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from onboard.analysis.order_stats import median
+
+FloatArray = NDArray[np.float64]
+
+#: A step counts where the two means differ by more than this many standard errors: the largest
+#: of ~1000 splits of pure white noise stays under 4 at the 99.9 % level; a hang's +g against a
+#: 3 g-rms free fall over 25 ms at 10 kHz stands at about 4-5, over 50 ms at 5-7.
+STEP_SD = 5.0
+#: Each side of a split holds at least this many samples (and this long, s).
+MIN_SIDE_SAMPLES = 10
+MIN_SIDE_S = 0.003
+#: At most this many steps are taken off (a knock, then the release).
+MAX_STEPS = 3
+
+
+def _noise_sd(x: FloatArray) -> float:
+    """The white noise's sd from the samples' first differences (a step in the level moves one
+    difference only), robustly: MAD / sqrt(2)."""
+    d = np.diff(x)
+    return 1.4826 * median(np.abs(d - median(d))) / math.sqrt(2.0) if d.size else 0.0
+
+
+def last_level_start(x: FloatArray, dt_s: float, corr_samples: float = 1.0) -> int:
+    """Index into ``x`` where its last run at one level begins (0: no step found). ``corr_samples``:
+    how many samples of the noise count as one independent one (band-limited noise)."""
+    min_n = max(MIN_SIDE_SAMPLES, int(math.ceil(MIN_SIDE_S / dt_s)))
+    start = 0
+    for _ in range(MAX_STEPS):
+        seg = x[start:]
+        n = seg.size
+        if n < 2 * min_n:
+            break
+        sd = _noise_sd(seg) * math.sqrt(max(corr_samples, 1.0))
+        if not sd > 0:
+            break
+        c = np.cumsum(seg)
+        k = np.arange(min_n, n - min_n + 1)
+        m1 = c[k - 1] / k
+        m2 = (c[-1] - c[k - 1]) / (n - k)
+        t = np.abs(m1 - m2) / (sd * np.sqrt(1.0 / k + 1.0 / (n - k)))
+        j = int(np.argmax(t))
+        if t[j] < STEP_SD:
+            break
+        start += int(k[j])
+    return start
