@@ -18,9 +18,10 @@ from onboard.analysis.order_stats import median
 
 FloatArray = NDArray[np.float64]
 
-#: A step counts where the two means differ by more than this many standard errors: the largest
-#: of ~1000 splits of pure white noise stays under 4 at the 99.9 % level; a hang's +g against a
-#: 3 g-rms free fall over 25 ms at 10 kHz stands at about 4-5, over 50 ms at 5-7.
+#: A step counts where the two means differ by more than this many standard errors: on pure white
+#: noise of 100-2500 samples none of 10000 trials found one; a hang's +g before 25-40 ms of free
+#: fall in a 50 ms window at 10 kHz is found every time up to 1 g rms of noise, 3-8 times in 10
+#: at 2 g, 1-2 in 10 at 3 g (there it stands 2-4 sd out, and the data cannot tell).
 STEP_SD = 5.0
 #: Each side of a split holds at least this many samples (and this long, s).
 MIN_SIDE_SAMPLES = 10
