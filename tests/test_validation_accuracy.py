@@ -111,15 +111,15 @@ def _oom(kind: str) -> list[tuple[dict[str, Any], dict[str, Any]]]:
 @pytest.mark.parametrize("kind", ["no_rest", "clipped", "rebound", "slow_onset"])
 def test_out_of_model_never_confidently_wrong(kind: str) -> None:
     """No rest at the end (the record ends 0.5-5 ms after the stop): flagged; where the samples
-    after the stop read +g (0.3 ms and 4 samples at least) the speed integrated back from the end
-    holds the truth in its interval, else no speed, depth or soil. A clipped peak: flagged, the
+    after the braking's end read +g (0.3 ms and 4 samples at least) the speed integrated back from
+    the end holds the truth in its interval, else no speed, depth or soil. A clipped peak: flagged, the
     speed interval holds the truth and the speed is within 1 %, any soil property has its
     interval. A rebound or a slow onset: the speed interval holds the truth and the depth is
     within 10 %. Every contact keeps its interval, which holds the truth."""
     cases = _oom(kind)
     assert len(cases) >= 3
-    if kind == "no_rest":  # measured: 2 of 3 (4.6 and 1.8 ms of rest; not the one of 0.6 ms)
-        assert sum(1 for rep, _ in cases if rep.get("impact_velocity_mps") is not None) >= 2
+    if kind == "no_rest":  # measured: 3 of 3 (4.6, 1.8 and 0.6 ms of rest)
+        assert sum(1 for rep, _ in cases if rep.get("impact_velocity_mps") is not None) >= 3
     for rep, t in cases:
         v, iv = rep.get("impact_velocity_mps"), rep.get("intervals") or {}
         lo, hi = iv["t_contact_s"]

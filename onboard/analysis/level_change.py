@@ -37,10 +37,12 @@ def _noise_sd(x: FloatArray) -> float:
     return 1.4826 * median(np.abs(d - median(d))) / math.sqrt(2.0) if d.size else 0.0
 
 
-def last_level_start(x: FloatArray, dt_s: float, corr_samples: float = 1.0) -> int:
+def last_level_start(x: FloatArray, dt_s: float, corr_samples: float = 1.0,
+                     min_side: tuple[int, float] = (MIN_SIDE_SAMPLES, MIN_SIDE_S)) -> int:
     """Index into ``x`` where its last run at one level begins (0: no step found). ``corr_samples``:
-    how many samples of the noise count as one independent one (band-limited noise)."""
-    min_n = max(MIN_SIDE_SAMPLES, int(math.ceil(MIN_SIDE_S / dt_s)))
+    how many samples of the noise count as one independent one (band-limited noise); ``min_side``:
+    the fewest samples, and seconds, either side of a step holds."""
+    min_n = max(min_side[0], int(math.ceil(min_side[1] / dt_s)))
     start = 0
     for _ in range(MAX_STEPS):
         seg = x[start:]

@@ -33,6 +33,7 @@ from onboard.analysis.layers import (
     fit_two_layers,
     misfit_statistic,
 )
+from onboard.analysis.level_change import last_level_start
 from onboard.analysis.model_curve import model_curve
 from onboard.analysis.refits import with_constants, with_kinematics
 from onboard.analysis.reporting import (
@@ -252,25 +253,25 @@ def _softest_clay_pa(cfg: AnalysisConfig) -> float:
 
 #: A record that ends soon after the stop (no rest window) still gives the speed, integrated back
 #: from its end, where its last samples read +g within the noise: at least this long (s) and this
-#: many samples after the last one that brakes (over STILL_BRAKE_SD noise sd above +g), less
-#: STILL_SETTLE_SAMPLES for the anti-alias filter's tail. A probe still braking at the end of the
-#: record reads well above +g there, and leaves no such tail.
+#: many samples after the stop, the last step down in the level of the record's last
+#: STILL_SEARCH_S (the braking's end), less STILL_SETTLE_SAMPLES for the anti-alias filter's
+#: tail. A probe still braking at the end of the record reads well above +g there.
 STILL_TAIL_S = 3e-4
 STILL_TAIL_SAMPLES = 4
 STILL_SETTLE_SAMPLES = 2
-STILL_BRAKE_SD = 4.0
+STILL_SEARCH_S = 0.01
 
 
 def _ends_still(impact: Impact, m: MeasuredImpact, g: float) -> bool:
     """Does a record without a full rest window still end with the probe still (its samples after
-    the last braking one read +g within the noise)? Then the integration back from the end holds."""
+    the braking's end read +g within the noise)? Then the integration back from the end holds."""
     dt = sample_interval_s(impact.t_s)
     a = (impact.accel_mps2 - m.bias_mps2) / m.scale - g
-    floor = max(0.1 * G0_MPS2, STILL_BRAKE_SD * m.noise_mps2)
-    braking = np.flatnonzero(a > floor)
-    i0 = int(braking[-1]) + 1 + STILL_SETTLE_SAMPLES if braking.size else a.size
-    tail = a[i0:]
-    if tail.size < max(STILL_TAIL_SAMPLES, int(round(STILL_TAIL_S / dt))):
+    n_min = max(STILL_TAIL_SAMPLES, int(round(STILL_TAIL_S / dt)))
+    last = a[-max(int(STILL_SEARCH_S / dt), 4 * n_min):]
+    tail = last[last_level_start(last, dt, m.noise_corr_samples, (n_min, 0.0))
+                + STILL_SETTLE_SAMPLES:]
+    if tail.size < n_min:
         return False
     tol = max(0.1 * G0_MPS2, 4.0 * m.noise_mps2 * math.sqrt(m.noise_corr_samples / tail.size))
     return abs(float(np.mean(tail))) <= tol
