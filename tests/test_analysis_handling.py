@@ -103,3 +103,30 @@ def test_a_knock_at_rest_is_no_impact() -> None:
         reps = [r.report for r in analyze_trace(t, a, cfg)]
         assert len(reps) == 1, (drop, [r.flags for r in reps])
         assert abs(reps[0].impact_velocity_mps / truth["v0_mps"] - 1.0) < 0.01
+
+
+def test_a_probe_at_rest_tilted_is_no_gain_error() -> None:
+    # an axial sensor on a probe come to rest 15 deg off vertical reads g cos 15 (3.4 % low): taken
+    # for a gain error (within 4 sd of the stated 1 %), it moved the speed up to 5 % and 13 of 40
+    # intervals missed (main drops 000-039). Now a reading that low is a tilt (the free fall alone
+    # gives the bias, the rest integrates to nothing), and one less low leaves the stated gain in
+    # the interval. Measured on the first 12: median 0.09 %, at most 2.8 %, all covered (before:
+    # at most 3.4 %, 4 of the 12 outside their intervals).
+    index = json.loads((SET / "index.json").read_text())
+    errs = []
+    for e in [e for e in index["traces"] if e["subset"] == "main"][:12]:
+        truth = json.loads((SET / f"{e['id']}.json").read_text())
+        t, a = read_trace_csv(SET / f"{e['id']}.csv")
+        i = int(np.searchsorted(t, truth["t_contact_s"] + truth["duration_s"] + 0.005))
+        rest = float(np.mean(a[-int(0.02 / float(t[1] - t[0])):]))
+        bias = rest - truth["gravity_mps2"]  # what the still probe reads, less g: about the bias
+        a = a.copy()
+        a[i:] = bias + (a[i:] - bias) * np.cos(np.radians(15.0))
+        cfg = AnalysisConfig(load_probe(SET / f"{e['id']}_probe.toml"), truth["gravity_mps2"],
+                             resimulate=False)
+        (res,) = analyze_trace(t, a, cfg)
+        rep = res.report
+        errs.append(abs(rep.impact_velocity_mps / truth["v0_mps"] - 1.0))
+        lo, hi = rep.intervals["impact_velocity_mps"]
+        assert lo <= truth["v0_mps"] <= hi, e["id"]
+    assert float(np.median(errs)) <= 0.002 and max(errs) <= 0.035

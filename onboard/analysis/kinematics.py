@@ -203,11 +203,25 @@ def _rest_reads_high(diff: float, var: float, g_read: float, g_read_sd: float) -
     return diff - g_read > REST_HIGH_SD * math.sqrt(var + g_read_sd**2) + REST_HIGH_GAIN * g_read
 
 
+#: The rest reads this many sd (of the stated gain, the reading and its floor together) below the
+#: free fall's level plus g: no gain error the probe file allows, but a rest that is not vertical
+#: (an axial sensor reads g cos(tilt): 1.5 % low at 10 deg, 3.4 % at 15, 6 % at 20).
+REST_LOW_SD = 2.5
+
+
+def _rest_reads_low(diff: float, var: float, g_read: float, g_read_sd: float) -> bool:
+    """Does the rest read lower than the free fall's level plus ``g_read`` by more than REST_LOW_SD
+    sd? ``diff`` and ``var``: the quiet segments' :func:`_quiet_difference`."""
+    sd = math.sqrt(var + g_read_sd**2 + (GAIN_FLOOR * g_read) ** 2)
+    return g_read - diff > REST_LOW_SD * sd
+
+
 def _calibrated_gain(diff: float, diff_var: float, g: float, gain_sd: float) -> tuple[float, float]:
     """(gain, its 1 sd), both relative to the nominal: the stated gain (1 +- ``gain_sd``) combined,
     by their variances, with what the quiet segments read, (rest mean - free-fall mean) / g
     (``diff``, its variance ``diff_var``: :func:`_quiet_difference`). A short or noisy quiet
-    segment leaves the stated gain almost as it was; a long quiet one measures it."""
+    segment leaves the stated gain almost as it was; a long quiet one measures it. A reading under
+    the stated gain keeps that within 1 sd: a rest a little off vertical reads low too."""
     if gain_sd <= 0.0:
         return 1.0, gain_sd
     meas = diff / g
@@ -218,7 +232,12 @@ def _calibrated_gain(diff: float, diff_var: float, g: float, gain_sd: float) -> 
     if var > (GAIN_READING_MAX_SHARE * gain_sd) ** 2:
         return 1.0, gain_sd  # too short or noisy a reading to improve on the stated gain
     w = prior / (prior + var)
-    return 1.0 + w * (meas - 1.0), math.sqrt(prior * var / (prior + var))
+    gain, sd = 1.0 + w * (meas - 1.0), math.sqrt(prior * var / (prior + var))
+    if gain < 1.0:
+        # a rest that is not quite vertical reads low as well (g cos(tilt)): the stated gain
+        # stays within the interval
+        sd = math.hypot(sd, 1.0 - gain)
+    return gain, sd
 
 
 def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
@@ -255,6 +274,7 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     corr = _correlation_samples(rest_raw if rest_raw.size > pre_raw.size else pre_raw)
     scale, scale_sd = 1.0, gain_sd
     n_quiet = pre_raw.size + rest_raw.size
+    tilted = False
     if descent is Descent.FREE_FALL:
         # free fall (0) and rest (+g) both measure the bias, and their difference the gain
         # (read where both hold 10 samples or more)
@@ -264,6 +284,10 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
             # the "rest" still brakes (a slow last creep at low gravity): the free fall alone
             # gives the bias, which the whole penetration integrates, and no gain is read
             quiet, n_quiet = pre_raw, pre_raw.size
+        elif qd is not None and _rest_reads_low(*qd, g, g * gain_sd):
+            # a tilted rest: the free fall alone gives the bias, no gain is read, and the rest,
+            # still, is taken at its own level (below: it integrates to no speed)
+            quiet, n_quiet, tilted = pre_raw, pre_raw.size, True
         elif math.isfinite(rest_mean):
             if qd is not None:
                 scale, scale_sd = _calibrated_gain(*qd, g, gain_sd)
@@ -280,7 +304,10 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
         bias = rest_mean - g if math.isfinite(rest_mean) else 0.0
         pre_level = pre_med if math.isfinite(pre_med) else 0.0
     a = (raw - bias) / scale
-    quiet_c = np.concatenate([(pre_raw - bias) / scale - pre_level, (rest_raw - bias) / scale - g])
+    if tilted:
+        a[raw.size - rest_raw.size:] += g - (rest_mean - bias) / scale
+    rest_c = a[raw.size - rest_raw.size:] - g
+    quiet_c = np.concatenate([(pre_raw - bias) / scale - pre_level, rest_c])
     noise = _robust_std(quiet_c)
 
     # Velocity backwards from rest; positive down. dv/dt = g - a.
