@@ -109,8 +109,8 @@ def test_a_probe_at_rest_tilted_is_no_gain_error() -> None:
     # an axial sensor on a probe come to rest 15 deg off vertical reads g cos 15 (3.4 % low): taken
     # for a gain error (within 4 sd of the stated 1 %), it moved the speed up to 5 % and 13 of 40
     # intervals missed (main drops 000-039). Now a reading that low is a tilt (the free fall alone
-    # gives the bias, the rest integrates to nothing), and one less low leaves the stated gain in
-    # the interval. Measured on the first 12: median 0.09 %, at most 2.8 %, all covered (before:
+    # gives the bias, the speed integrates back from the rest's start), and one less low leaves
+    # the stated gain in the interval. Measured on the first 12: median 0.09 %, at most 2.8 %, all covered (before:
     # at most 3.4 %, 4 of the 12 outside their intervals).
     index = json.loads((SET / "index.json").read_text())
     errs = []
@@ -118,10 +118,8 @@ def test_a_probe_at_rest_tilted_is_no_gain_error() -> None:
         truth = json.loads((SET / f"{e['id']}.json").read_text())
         t, a = read_trace_csv(SET / f"{e['id']}.csv")
         i = int(np.searchsorted(t, truth["t_contact_s"] + truth["duration_s"] + 0.005))
-        rest = float(np.mean(a[-int(0.02 / float(t[1] - t[0])):]))
-        bias = rest - truth["gravity_mps2"]  # what the still probe reads, less g: about the bias
         a = a.copy()
-        a[i:] = bias + (a[i:] - bias) * np.cos(np.radians(15.0))
+        a[i:] -= truth["gravity_mps2"] * (1.0 - np.cos(np.radians(15.0)))  # g cos 15, the noise kept
         cfg = AnalysisConfig(load_probe(SET / f"{e['id']}_probe.toml"), truth["gravity_mps2"],
                              resimulate=False)
         (res,) = analyze_trace(t, a, cfg)

@@ -304,15 +304,17 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
         bias = rest_mean - g if math.isfinite(rest_mean) else 0.0
         pre_level = pre_med if math.isfinite(pre_med) else 0.0
     a = (raw - bias) / scale
-    if tilted:
-        a[raw.size - rest_raw.size:] += g - (rest_mean - bias) / scale
-    rest_c = a[raw.size - rest_raw.size:] - g
-    quiet_c = np.concatenate([(pre_raw - bias) / scale - pre_level, rest_c])
+    i_rest = raw.size - rest_raw.size
+    # a tilted rest is still at its own level, not at +g
+    rest_level = (rest_mean - bias) / scale if tilted else g
+    quiet_c = np.concatenate([(pre_raw - bias) / scale - pre_level, a[i_rest:] - rest_level])
     noise = _robust_std(quiet_c)
 
     # Velocity backwards from rest; positive down. dv/dt = g - a.
     cum = cumulative_trapezoid(a - g, t, initial=0.0)
     v = cum[-1] - cum  # v(t) = integral_t^end (a - g) dt'
+    if tilted:  # still from the rest's start on: the speed integrates back from there
+        v = np.where(np.arange(t.size) < i_rest, cum[i_rest] - cum, 0.0)
     # contact: fit the onset, within the samples between the quiet stream and the trigger
     v_guess = float(np.interp(t[i_trig], t, v))
     burial_s = cone_length_m / max(v_guess, 0.05)
