@@ -110,8 +110,8 @@ def test_a_probe_at_rest_tilted_is_no_gain_error() -> None:
     # for a gain error (within 4 sd of the stated 1 %), it moved the speed up to 5 % and 13 of 40
     # intervals missed (main drops 000-039). Now a reading that low is a tilt (the free fall alone
     # gives the bias, the speed integrates back from the rest's start), and one less low leaves
-    # the stated gain in the interval. Measured on the first 12: median 0.09 %, at most 2.8 %, all covered (before:
-    # at most 3.4 %, 4 of the 12 outside their intervals).
+    # the stated gain in the interval. Measured on the first 12: median 0.09 %, at most 2.8 %,
+    # all covered (before: at most 3.4 %, 4 of the 12 outside their intervals).
     index = json.loads((SET / "index.json").read_text())
     errs = []
     for e in [e for e in index["traces"] if e["subset"] == "main"][:12]:
