@@ -21,7 +21,13 @@ from scipy.integrate import cumulative_trapezoid
 
 from onboard.analysis.level_change import last_level_start
 from onboard.analysis.onset import robust_onset
-from onboard.analysis.order_stats import median
+from onboard.analysis.order_stats import median, robust_std
+from onboard.analysis.quiet_gain import (
+    calibrated_gain,
+    quiet_difference,
+    rest_reads_high,
+    rest_reads_low,
+)
 from onboard.analysis.result import Kinematics
 from onboard.impact import Flag, Impact
 from onboard.units import G0_MPS2
@@ -64,17 +70,13 @@ def sample_interval_s(t_s: FloatArray, default_s: float = 1e-4) -> float:
     return float(np.median(np.diff(t_s))) if t_s.size > 2 else default_s
 
 
-def _robust_std(x: FloatArray) -> float:
-    return 1.4826 * median(np.abs(x - median(x))) if x.size else math.nan
-
-
 def _correlation_samples(x: FloatArray, max_lag: int = 40) -> float:
     """1 + 2 x the sum of the autocorrelation up to its first non-positive lag: how many samples of
     band-limited (anti-aliased) noise count as one independent sample."""
     if x.size < 4 * max_lag:
         return 2.0
     y = x - np.median(x)
-    y = np.clip(y, -5 * _robust_std(y) - 1e-12, 5 * _robust_std(y) + 1e-12)
+    y = np.clip(y, -5 * robust_std(y) - 1e-12, 5 * robust_std(y) + 1e-12)
     y = y - y.mean()
     den = float(y @ y)
     if den <= 0:
@@ -95,7 +97,7 @@ def _descent_of(pre_raw: FloatArray, g: float) -> Descent:
     if pre_raw.size == 0:
         return Descent.UNKNOWN
     level = median(pre_raw)
-    se = 1.2533 * _robust_std(pre_raw) / math.sqrt(pre_raw.size)  # the median's standard error
+    se = 1.2533 * robust_std(pre_raw) / math.sqrt(pre_raw.size)  # the median's standard error
     if -0.5 * g - 4.0 * se < level < 0.5 * g:
         return Descent.FREE_FALL
     if abs(level - g) < 0.5 * g:
@@ -121,7 +123,7 @@ def _first_stop(t: FloatArray, raw: FloatArray, i_trig: int, i_stop: int,
     after = np.flatnonzero(v[i_trig:] <= 0.0)
     j = max(i_trig + int(after[0]), i_stop) if after.size else i_stop
     if j > i_stop:
-        noise = _robust_std(tail)
+        noise = robust_std(tail)
         dt = float(t[-1] - t[i_stop]) / (n_rest - 1)
         # the reference level's error over the rest, and the rest's own integrated noise
         # (band-limited: about two samples per independent one)
@@ -148,7 +150,7 @@ def _onset_guess(raw: FloatArray, i_trig: int, dt: float, g: float | None = None
     if g is not None:
         quiet = _after_release(quiet, dt, g)
     head = quiet[: max(quiet.size // 2, 8)]
-    level, noise = float(np.median(head)), _robust_std(head)
+    level, noise = float(np.median(head)), robust_std(head)
     seg = raw[: i_trig + 1]
     smooth = np.convolve(seg, np.ones(w) / w, mode="same")
     thr = level + 3.0 * max(noise, 1e-6) / math.sqrt(w)
@@ -166,86 +168,12 @@ def _water_bias(pre_raw: FloatArray, rest_raw: FloatArray, g: float, n_skip: int
     return bias, float(np.mean(pre_raw)) - bias if pre_raw.size else g
 
 
-#: A gain read off the quiet segments further than this many sd from the stated one is not used:
-#: the rest is not the +g it should be (a tilted or still-settling probe, a hang).
-GAIN_OUTLIER_SD = 4.0
-#: The quiet segments' reading of the gain is no better than this (relative, 1 sd): the rest's
-#: first samples may still hold the last of the settling, the free fall's last the onset's first.
-GAIN_FLOOR = 0.003
-#: ... and is used only where its sd is at most this share of the stated one: a reading about as
-#: uncertain as the stated gain would trade a known gain for a noisier one.
-GAIN_READING_MAX_SHARE = 1.0
-
-
-#: The rest reads this many sd of the difference above +g plus the free fall's bias: the probe is
-#: still braking there. One-sided: a tilted probe reads less than g; where the rest wrongly reads
-#: high, leaving it out costs only its share of the bias's precision.
-REST_HIGH_SD = 2.5
-#: ... and by more than this share of g: a rest that reads high by less may hold a gain error the
-#: probe file does not state (item 6's envelope: 2 %), and a creep at low gravity reads more.
-REST_HIGH_GAIN = 0.02
-
-
-def _quiet_difference(pre_raw: FloatArray, rest_raw: FloatArray, corr: float
-                     ) -> tuple[float, float]:
-    """The rest's mean less the free fall's (m/s^2: g times the gain, plus any surplus the rest
-    holds), and that difference's variance (white noise correlated over ``corr`` samples)."""
-    diff = float(np.mean(rest_raw)) - float(np.mean(pre_raw))
-    var = corr * (_robust_std(pre_raw) ** 2 / pre_raw.size
-                  + _robust_std(rest_raw) ** 2 / rest_raw.size)
-    return diff, var
-
-
-def _rest_reads_high(diff: float, var: float, g_read: float, g_read_sd: float) -> bool:
-    """Does the rest read higher than the free fall's level plus ``g_read`` (m/s^2, g as the
-    sensor reads it, known to ``g_read_sd``) by more than REST_HIGH_SD sd of that difference and
-    REST_HIGH_GAIN of g? ``diff`` and ``var``: the quiet segments' :func:`_quiet_difference`."""
-    return diff - g_read > REST_HIGH_SD * math.sqrt(var + g_read_sd**2) + REST_HIGH_GAIN * g_read
-
-
-#: The rest reads this many sd (of the stated gain, the reading and its floor together) below the
-#: free fall's level plus g: no gain error the probe file allows, but a rest that is not vertical
-#: (an axial sensor reads g cos(tilt): 1.5 % low at 10 deg, 3.4 % at 15, 6 % at 20).
-REST_LOW_SD = 2.5
-
-
-def _rest_reads_low(diff: float, var: float, g_read: float, g_read_sd: float) -> bool:
-    """Does the rest read lower than the free fall's level plus ``g_read`` by more than REST_LOW_SD
-    sd? ``diff`` and ``var``: the quiet segments' :func:`_quiet_difference`."""
-    sd = math.sqrt(var + g_read_sd**2 + (GAIN_FLOOR * g_read) ** 2)
-    return g_read - diff > REST_LOW_SD * sd
-
-
-def _calibrated_gain(diff: float, diff_var: float, g: float, gain_sd: float) -> tuple[float, float]:
-    """(gain, its 1 sd), both relative to the nominal: the stated gain (1 +- ``gain_sd``) combined,
-    by their variances, with what the quiet segments read, (rest mean - free-fall mean) / g
-    (``diff``, its variance ``diff_var``: :func:`_quiet_difference`). A short or noisy quiet
-    segment leaves the stated gain almost as it was; a long quiet one measures it. A reading under
-    the stated gain keeps that within 1 sd: a rest a little off vertical reads low too."""
-    if gain_sd <= 0.0:
-        return 1.0, gain_sd
-    meas = diff / g
-    var = diff_var / (g * g) + GAIN_FLOOR**2
-    prior = gain_sd * gain_sd
-    if not math.isfinite(meas) or abs(meas - 1.0) > GAIN_OUTLIER_SD * math.sqrt(prior + var):
-        return 1.0, gain_sd
-    if var > (GAIN_READING_MAX_SHARE * gain_sd) ** 2:
-        return 1.0, gain_sd  # too short or noisy a reading to improve on the stated gain
-    w = prior / (prior + var)
-    gain, sd = 1.0 + w * (meas - 1.0), math.sqrt(prior * var / (prior + var))
-    if gain < 1.0:
-        # a rest that is not quite vertical reads low as well (g cos(tilt)): the stated gain
-        # stays within the interval
-        sd = math.hypot(sd, 1.0 - gain)
-    return gain, sd
-
-
 def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
             descent_reads_g: bool = True, gain_sd: float = 0.0,
             contact: tuple[float, float] | None = None) -> MeasuredImpact:
     """Correct, locate and integrate one impact. ``cone_length_m`` sizes the onset-fit window;
     ``gain_sd`` is the stated 1-sd relative uncertainty of the accelerometer's gain (0: exact),
-    which a free fall and a rest calibrate (:func:`_calibrated_gain`). ``contact`` (sensor time
+    which a free fall and a rest calibrate (:func:`calibrated_gain`). ``contact`` (sensor time
     and its 1 sd, s) is taken instead of the onset fit's: a contact the soil fit has moved.
     ``descent_reads_g`` False (a drop through water): a steady descent need not be at its terminal
     speed yet, so it reads g - dv/dt, not exactly +g: the bias then comes from the rest alone (where
@@ -278,19 +206,19 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     if descent is Descent.FREE_FALL:
         # free fall (0) and rest (+g) both measure the bias, and their difference the gain
         # (read where both hold 10 samples or more)
-        qd = _quiet_difference(pre_raw, rest_raw, corr) \
+        qd = quiet_difference(pre_raw, rest_raw, corr) \
             if math.isfinite(rest_mean) and pre_raw.size >= 10 else None
-        if qd is not None and _rest_reads_high(*qd, g, g * gain_sd):
+        if qd is not None and rest_reads_high(*qd, g, g * gain_sd):
             # the "rest" still brakes (a slow last creep at low gravity): the free fall alone
             # gives the bias, which the whole penetration integrates, and no gain is read
             quiet, n_quiet = pre_raw, pre_raw.size
-        elif qd is not None and _rest_reads_low(*qd, g, g * gain_sd):
+        elif qd is not None and rest_reads_low(*qd, g, g * gain_sd):
             # a tilted rest: the free fall alone gives the bias, no gain is read, and the rest,
             # still, is taken at its own level (below: it integrates to no speed)
             quiet, n_quiet, tilted = pre_raw, pre_raw.size, True
         elif math.isfinite(rest_mean):
             if qd is not None:
-                scale, scale_sd = _calibrated_gain(*qd, g, gain_sd)
+                scale, scale_sd = calibrated_gain(*qd, g, gain_sd)
             quiet = np.concatenate([pre_raw, rest_raw - g * scale])
         else:
             quiet = pre_raw
@@ -308,7 +236,7 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     # a tilted rest is still at its own level, not at +g
     rest_level = (rest_mean - bias) / scale if tilted else g
     quiet_c = np.concatenate([(pre_raw - bias) / scale - pre_level, a[i_rest:] - rest_level])
-    noise = _robust_std(quiet_c)
+    noise = robust_std(quiet_c)
 
     # Velocity backwards from rest; positive down. dv/dt = g - a.
     cum = cumulative_trapezoid(a - g, t, initial=0.0)
@@ -322,7 +250,7 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     t_lo = float(t[max(i_onset - 2 * lead, 0)])
     # the polynomial onset holds over the first part of cone entry only (stage 1 ends at Lc)
     t_end = max(t_on + 0.4 * burial_s, t_trig + 5 * dt)
-    pre_noise = _robust_std((pre_raw - bias) / scale)
+    pre_noise = robust_std((pre_raw - bias) / scale)
     # the smooth onset, grain spikes left out of its fit
     onset = robust_onset(t, a, pre_level, t_lo, t_trig, t_end, max(pre_noise, 1e-9)) \
         if contact is None else (contact[0], 0.0, contact[1])

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.analysis.order_stats import median
+from onboard.analysis.order_stats import robust_std
 
 FloatArray = NDArray[np.float64]
 
@@ -33,8 +33,7 @@ MAX_STEPS = 3
 def _noise_sd(x: FloatArray) -> float:
     """The white noise's sd from the samples' first differences (a step in the level moves one
     difference only), robustly: MAD / sqrt(2)."""
-    d = np.diff(x)
-    return 1.4826 * median(np.abs(d - median(d))) / math.sqrt(2.0) if d.size else 0.0
+    return robust_std(np.diff(x)) / math.sqrt(2.0) if x.size > 1 else 0.0
 
 
 def last_level_start(x: FloatArray, dt_s: float, corr_samples: float = 1.0,

@@ -26,3 +26,9 @@ def median(x: FloatArray) -> float:
         return math.nan
     h = n // 2
     return float(s[h]) if n % 2 else float((s[h - 1] + s[h]) / 2.0)
+
+
+def robust_std(x: FloatArray) -> float:
+    """The standard deviation of normal noise in ``x`` from its median absolute deviation
+    (1.4826 MAD): what a few outliers or a step leave alone. NaN for an empty ``x``."""
+    return 1.4826 * median(np.abs(x - median(x))) if x.size else math.nan
