@@ -5,26 +5,21 @@ Traces from the independent set (validation/set)."""
 
 from __future__ import annotations
 
-import json
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from committed_set import load_drop
 
 from onboard.analysis.kinematics import measure
 from onboard.analysis.pipeline import AnalysisConfig, analyze_trace
-from onboard.configfiles import load_probe
 from onboard.detect import DetectorConfig, detect_impacts
-from onboard.tracefile import read_trace_csv
-
-SET = Path(__file__).resolve().parents[1] / "validation" / "set"
 
 
 def _load(i: str) -> tuple[np.ndarray, np.ndarray, Any, dict[str, Any]]:
-    t, a = read_trace_csv(SET / f"{i}.csv")
-    return t, a, load_probe(SET / f"{i}_probe.toml"), json.loads((SET / f"{i}.json").read_text())
+    t, a, cfg, truth = load_drop(i)
+    return t, a, cfg.probe, truth
 
 
 def test_measure_takes_a_given_contact() -> None:

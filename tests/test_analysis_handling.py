@@ -9,44 +9,30 @@ that moved too slowly to penetrate: no report."""
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
 from typing import Any
 
 import numpy as np
+from committed_set import load_drop, main_ids, truth_of
 
 from onboard.analysis.level_change import last_level_start
-from onboard.analysis.pipeline import AnalysisConfig, analyze_trace
-from onboard.configfiles import load_probe
+from onboard.analysis.pipeline import analyze_trace
 from onboard.report import SoilReport
-from onboard.tracefile import read_trace_csv
-
-SET = Path(__file__).resolve().parents[1] / "validation" / "set"
 
 
 def _short_falls(n: int) -> list[str]:
-    index = json.loads((SET / "index.json").read_text())
-    out = []
-    for e in index["traces"]:
-        if e["subset"] != "main":
-            continue
-        truth = json.loads((SET / f"{e['id']}.json").read_text())
-        if truth["free_fall_s"] < 0.04 and not truth.get("clipped"):
-            out.append(e["id"])
+    out = [i for i in main_ids()
+           if truth_of(i)["free_fall_s"] < 0.04 and not truth_of(i).get("clipped")]
     return out[:n]
 
 
 def _hung(drop: str) -> tuple[SoilReport, dict[str, Any]]:
-    truth = json.loads((SET / f"{drop}.json").read_text())
-    t, a = read_trace_csv(SET / f"{drop}.csv")
+    t, a, cfg, truth = load_drop(drop)
     dt = float(t[1] - t[0])
     n = int(0.3 / dt)
     rest = a[-int(0.02 / dt):]  # what the sensor reads still: +g through its gain, and its bias
     rng = np.random.default_rng(7)
     hang = float(np.mean(rest)) + float(np.std(rest)) * rng.standard_normal(n)
     t2 = np.concatenate([t[0] - dt * np.arange(n, 0, -1), t])
-    cfg = AnalysisConfig(load_probe(SET / f"{drop}_probe.toml"), truth["gravity_mps2"],
-                         resimulate=False)
     reps = [r.report for r in analyze_trace(t2, np.concatenate([hang, a]), cfg)]
     assert len(reps) == 1, drop
     return reps[0], truth
@@ -91,15 +77,12 @@ def test_a_knock_at_rest_is_no_impact() -> None:
     # a 3 g, 1 ms knock 40 ms after the stop: before, a second report came out of these three
     # (class unknown, 0.01 m/s, fit_poor), sent live to the ground station as an impact
     for drop in ("001", "004", "005"):
-        truth = json.loads((SET / f"{drop}.json").read_text())
-        t, a = read_trace_csv(SET / f"{drop}.csv")
+        t, a, cfg, truth = load_drop(drop)
         dt = float(t[1] - t[0])
         i = int(np.searchsorted(t, truth["t_contact_s"] + truth["duration_s"] + 0.04))
         k = max(int(0.001 / dt), 2)
         a = a.copy()
         a[i:i + k] += 3.0 * 9.81 * np.sin(np.linspace(0.0, np.pi, k))
-        cfg = AnalysisConfig(load_probe(SET / f"{drop}_probe.toml"), truth["gravity_mps2"],
-                             resimulate=False)
         reps = [r.report for r in analyze_trace(t, a, cfg)]
         assert len(reps) == 1, (drop, [r.flags for r in reps])
         assert abs(reps[0].impact_velocity_mps / truth["v0_mps"] - 1.0) < 0.01
@@ -112,19 +95,15 @@ def test_a_probe_at_rest_tilted_is_no_gain_error() -> None:
     # gives the bias, the speed integrates back from the rest's start), and one less low leaves
     # the stated gain in the interval. Measured on the first 12: median 0.09 %, at most 2.8 %,
     # all covered (before: at most 3.4 %, 4 of the 12 outside their intervals).
-    index = json.loads((SET / "index.json").read_text())
     errs = []
-    for e in [e for e in index["traces"] if e["subset"] == "main"][:12]:
-        truth = json.loads((SET / f"{e['id']}.json").read_text())
-        t, a = read_trace_csv(SET / f"{e['id']}.csv")
+    for drop in main_ids()[:12]:
+        t, a, cfg, truth = load_drop(drop)
         i = int(np.searchsorted(t, truth["t_contact_s"] + truth["duration_s"] + 0.005))
         a = a.copy()
         a[i:] -= truth["gravity_mps2"] * (1.0 - np.cos(np.radians(15.0)))  # g cos 15, the noise kept
-        cfg = AnalysisConfig(load_probe(SET / f"{e['id']}_probe.toml"), truth["gravity_mps2"],
-                             resimulate=False)
         (res,) = analyze_trace(t, a, cfg)
         rep = res.report
         errs.append(abs(rep.impact_velocity_mps / truth["v0_mps"] - 1.0))
         lo, hi = rep.intervals["impact_velocity_mps"]
-        assert lo <= truth["v0_mps"] <= hi, e["id"]
+        assert lo <= truth["v0_mps"] <= hi, drop
     assert float(np.median(errs)) <= 0.002 and max(errs) <= 0.035

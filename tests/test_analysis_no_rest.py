@@ -5,35 +5,25 @@ cut while the probe still brakes gives no speed, depth or soil, but keeps its co
 
 from __future__ import annotations
 
-import json
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from committed_set import load_drop, main_ids, truth_of
 
-from onboard.analysis.pipeline import AnalysisConfig, analyze_trace
-from onboard.configfiles import load_probe
+from onboard.analysis.pipeline import analyze_trace
 from onboard.report import SoilReport
-from onboard.tracefile import read_trace_csv
-
-SET = Path(__file__).resolve().parents[1] / "validation" / "set"
 
 
 def _drops(cls: str, n: int) -> list[str]:
-    index = json.loads((SET / "index.json").read_text())
-    ids = [e["id"] for e in index["traces"] if e["subset"] == "main"]
-    return [i for i in ids if json.loads((SET / f"{i}.json").read_text())["soil_class"] == cls][:n]
+    return [i for i in main_ids() if truth_of(i)["soil_class"] == cls][:n]
 
 
 def _cut(drop: str, end_after_contact_s: float) -> tuple[SoilReport, dict[str, Any]]:
     """The report of ``drop`` with its record ending this long after the true contact."""
-    truth = json.loads((SET / f"{drop}.json").read_text())
-    t, a = read_trace_csv(SET / f"{drop}.csv")
+    t, a, cfg, truth = load_drop(drop)
     keep = t <= truth["t_contact_s"] + end_after_contact_s
-    cfg = AnalysisConfig(load_probe(SET / f"{drop}_probe.toml"), truth["gravity_mps2"],
-                         resimulate=False)
     reps = [r.report for r in analyze_trace(t[keep], a[keep], cfg)]
     assert len(reps) == 1, drop
     return reps[0], truth

@@ -213,8 +213,8 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
             # gives the bias, which the whole penetration integrates, and no gain is read
             quiet, n_quiet = pre_raw, pre_raw.size
         elif qd is not None and rest_reads_low(*qd, g, g * gain_sd):
-            # a tilted rest: the free fall alone gives the bias, no gain is read, and the rest,
-            # still, is taken at its own level (below: it integrates to no speed)
+            # a tilted rest: the free fall alone gives the bias, no gain is read, and the speed
+            # integrates back from the rest's start (below)
             quiet, n_quiet, tilted = pre_raw, pre_raw.size, True
         elif math.isfinite(rest_mean):
             if qd is not None:
@@ -242,7 +242,8 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     cum = cumulative_trapezoid(a - g, t, initial=0.0)
     v = cum[-1] - cum  # v(t) = integral_t^end (a - g) dt'
     if tilted:  # still from the rest's start on: the speed integrates back from there
-        v = np.where(np.arange(t.size) < i_rest, cum[i_rest] - cum, 0.0)
+        v = cum[i_rest] - cum
+        v[i_rest:] = 0.0
     # contact: fit the onset, within the samples between the quiet stream and the trigger
     v_guess = float(np.interp(t[i_trig], t, v))
     burial_s = cone_length_m / max(v_guess, 0.05)

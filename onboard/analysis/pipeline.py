@@ -46,10 +46,10 @@ from onboard.analysis.result import ImpactAnalysis, Kinematics, ModelFit
 from onboard.analysis.second_pass import (
     clip_time,
     measured,
+    moves_contact,
     on_grid,
     reanchored,
     refilled,
-    soaks_misfit,
 )
 from onboard.analysis.shares import other_share, soil_accel
 from onboard.analysis.spikes import Spikes, find_spikes
@@ -166,15 +166,15 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     if clip.clipped and fit.success:
         impact, m, fit, data, clip = refilled(raw0, impact, m, fit, data, clip, cfg, grains)
         soil_a = soil_accel(m, cfg)
+    dt = sample_interval_s(impact.t_s)
     if fit.success:
         m, fit, data = reanchored(impact, m, fit, data, clip, cfg, grains, m_grains)
         soil_a = soil_accel(m, cfg)
         # the contact is the fit's now, and so is its uncertainty
-        m = dataclasses.replace(m, contact_sd_s=contact_sd_s(data, fit, cfg, m, m_grains,
-                                                             sample_interval_s(impact.t_s)))
+        m = dataclasses.replace(m, contact_sd_s=contact_sd_s(data, fit, cfg, m, m_grains, dt))
     report = build_report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
-    if fit.success and Flag.MODEL_MISFIT in flags \
-            and soaks_misfit(m, fit, sample_interval_s(impact.t_s)):
+    if fit.success and Flag.MODEL_MISFIT in flags and moves_contact(m, fit, dt):
+        # the reanchoring left a shift that soaks up the misfit: the onset's contact stands
         report = at_onset_contact(report, m)
     if layered is not None:
         report = dataclasses.replace(report, layers=[x.as_dict() for x in layered.layers])
@@ -266,9 +266,9 @@ def _ends_still(impact: Impact, m: MeasuredImpact, g: float) -> bool:
     """Does a record without a full rest window still end with the probe still (its samples after
     the braking's end read +g within the noise)? Then the integration back from the end holds."""
     dt = sample_interval_s(impact.t_s)
-    a = (impact.accel_mps2 - m.bias_mps2) / m.scale - g
     n_min = max(STILL_TAIL_SAMPLES, int(round(STILL_TAIL_S / dt)))
-    last = a[-max(int(STILL_SEARCH_S / dt), 4 * n_min):]
+    last = (impact.accel_mps2[-max(int(STILL_SEARCH_S / dt), 4 * n_min):] - m.bias_mps2) \
+        / m.scale - g
     tail = last[last_level_start(last, dt, m.noise_corr_samples, (n_min, 0.0))
                 + STILL_SETTLE_SAMPLES:]
     if tail.size < n_min:

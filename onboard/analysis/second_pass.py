@@ -99,10 +99,9 @@ def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: Fi
     dt = sample_interval_s(impact.t_s)
     m0 = m if m_grains is None else m_grains
     for _ in range(REANCHOR_ROUNDS):
-        v0 = max(m.impact_velocity_mps, 1e-6)
-        shift_s = fit.contact_shift_m / v0
-        if abs(shift_s) <= max(REANCHOR_MIN_S, dt):
+        if not moves_contact(m, fit, dt):
             break
+        shift_s = fit.contact_shift_m / max(m.impact_velocity_mps, 1e-6)
         try:
             m2 = measured(impact, cfg, contact=(m.t_contact_s + shift_s, m.contact_sd_s))
         except (ValueError, IndexError, FloatingPointError):
@@ -121,12 +120,13 @@ def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: Fi
     return m, fit, data
 
 
-def soaks_misfit(m: MeasuredImpact, fit: InversionResult, dt_s: float) -> bool:
-    """Does the fit, after :func:`reanchored`, still move the contact by more than REANCHOR_MIN_S
-    and a sample interval ``dt_s``? Its rounds stopped then because the shift neither shrank nor
-    fitted better: on a trace the homogeneous model does not explain (a layered ground) the shift
-    soaks up the misfit, and the onset's contact is the better one (on validation/set's four
-    layered drops 0.2-2.1 tolerances off against 2.4-8.5 with the shift)."""
+def moves_contact(m: MeasuredImpact, fit: InversionResult, dt_s: float) -> bool:
+    """Does ``fit`` move the contact of ``m`` by more than REANCHOR_MIN_S and a sample interval
+    ``dt_s``? :func:`reanchored` measures again while it does. Still true after it, its rounds
+    stopped because the shift neither shrank nor fitted better: on a trace the homogeneous model
+    does not explain (a layered ground) the shift soaks up the misfit, and the onset's contact is
+    the better one (on validation/set's four layered drops 0.2-2.1 tolerances off against 2.4-8.5
+    with the shift)."""
     return abs(fit.contact_shift_m) / max(m.impact_velocity_mps, 1e-6) > max(REANCHOR_MIN_S, dt_s)
 
 
