@@ -145,11 +145,11 @@ def test_out_of_model_never_confidently_wrong(kind: str) -> None:
 
 def test_a_two_layer_ground_is_flagged_where_the_trace_shows_it() -> None:
     """Clay over sand and sand over clay: at least the one whose residual shows the interface is
-    flagged and reported as two layers with the interface in the penetrated range (measured: 3 of
-    4; the fourth, sand over a stiff clay met 3 mm before the stop, reads as gravel with
-    ``model_misfit``)."""
+    flagged and reported as two layers with the interface in the penetrated range (measured: 2 of
+    4, the two clay crusts over sand; the sands over a stiff clay met 21 and 2.5 mm before the
+    stop, less than a cone length, read as mixed and gravel with ``model_misfit``)."""
     found = [(rep, t) for rep, t in _oom("layered") if "layered" in rep.get("flags", [])]
-    assert found
+    assert len(found) >= 2
     for rep, _t in found:
         assert len(rep["layers"]) == 2 and rep["class_confidence"] < 0.6
         assert 0 < rep["layers"][1]["top_m"] < rep["penetration_depth_m"]

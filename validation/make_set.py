@@ -79,6 +79,9 @@ def main(argv: list[str] | None = None) -> int:
                    raw_description=False)
     p.add_argument("--n-main", type=int, default=120, help="main-set size (default 120)")
     p.add_argument("--no-oom", action="store_true", help="skip the out-of-model set")
+    p.add_argument("--layered", type=int, default=0, metavar="N",
+                   help="N two-layer drops in place of the out-of-model set (clay over sand and "
+                        "sand over clay in turn)")
     p.add_argument("--dt", type=float, default=FINE_DT_S, help="fine step (s), at most 2e-6")
     a = p.parse_args(argv)
     if not 0 < a.dt <= 2e-6:
@@ -87,7 +90,10 @@ def main(argv: list[str] | None = None) -> int:
     t_start = time.monotonic()
     rng = np.random.default_rng(a.seed)
     drops = draw_main(rng, a.n_main)
-    oom_drops = [] if a.no_oom else oom.draw(rng)
+    if a.layered < 0:
+        p.error(f"--layered: must be >= 0, got {a.layered}")
+    oom_drops = [] if a.no_oom else oom.draw(rng, oom.layered_plan(a.layered) if a.layered
+                                             else oom.PLAN)
     t_drawn = time.monotonic()
     entries: list[dict[str, object]] = []
 

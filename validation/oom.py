@@ -65,5 +65,10 @@ def _params(rng: np.random.Generator, kind: str, law: str, b: Screened) -> dict[
     return {}
 
 
+def layered_plan(n: int) -> tuple[tuple[str, str], ...]:
+    """``n`` two-layer drops, clay over sand and sand over clay in turn."""
+    return tuple(("layered", "cohesive" if k % 2 == 0 else "frictional") for k in range(n))
+
+
 def draw(rng: np.random.Generator, plan: tuple[tuple[str, str], ...] = PLAN) -> list[OomDrop]:
     return [_one(rng, kind, law) for kind, law in plan]

@@ -79,8 +79,10 @@ class BetaProblem:
     """Normal equations per beta for one data set, shared by every strength law."""
 
     def __init__(self, data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: float | None,
-                 rho_w_kgm3: float = 0.0):
+                 rho_w_kgm3: float = 0.0, contact_free: bool = True):
         self.data, self.probe, self.g, self.rho0 = data, probe, gravity_mps2, rho0_kgm3
+        # False: the depth origin is fixed (a lower layer's data, whose depths the contact set)
+        self.contact_free = contact_free
         self.rho_w = rho_w_kgm3  # taken off rho0 in the overburden (water); 0 in air
         self.w = data.weight
         self.y = data.accel_mps2
@@ -131,7 +133,7 @@ class BetaProblem:
         """Normal equations at beta; with the depth derivative of the basis for the contact shift."""
         self.n_evals += 1
         g6, h6 = self._current_sums().normal(Constants.of(self.probe, beta))
-        return NormalAtBeta(g6, h6, with_shift)
+        return NormalAtBeta(g6, h6, with_shift and self.contact_free)
 
     def solve(self, beta: float, law: StrengthLaw, nrm: NormalAtBeta, exact: bool = True,
               with_cov: bool = False) -> BetaFit:

@@ -162,7 +162,8 @@ def quick_fits(data: FitData, probe: Probe, gravity_mps2: float, laws: tuple[Str
 def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
            rho0_kgm3: float | None = None, intervals: bool = True,
            start_beta: float | None = None, search_span: float | None = None,
-           medium: Medium = AIR, grid_fits: list[BetaFit] | None = None) -> InversionResult:
+           medium: Medium = AIR, grid_fits: list[BetaFit] | None = None,
+           contact_free: bool = True) -> InversionResult:
     """Fit beta, rho_f (or beta alone when rho0 is given), and the law's strength parameters.
 
     ``intervals=False`` skips the profile that the 90 % intervals need: the fit and its chi2 only
@@ -171,11 +172,13 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     makes a quick fit search beta within start / span .. start x span (a bounded Brent) instead of
     settling near the start: what a changed constant needs, whose optimum may lie far off.
     ``medium`` water: the effective overburden (rho0 - rho_w) in the strength law. ``grid_fits``:
-    the bracketing grid's fits, already made for these data (quick_fits)."""
+    the bracketing grid's fits, already made for these data (quick_fits). ``contact_free`` False
+    keeps the data's depth origin (no contact shift): a lower layer's depths were set by the
+    contact above it."""
     if data.t_s.size < MIN_FIT_POINTS:
         return InversionResult(False, f"too few samples in the penetration ({data.t_s.size})", law)
     rho_w = medium.overburden_offset_kgm3
-    prob = BetaProblem(data, probe, gravity_mps2, rho0_kgm3, rho_w)
+    prob = BetaProblem(data, probe, gravity_mps2, rho0_kgm3, rho_w, contact_free)
     keep: list[BetaFit] = []
     if start_beta is not None and BETA_MIN <= start_beta <= BETA_MAX:
         best = prob.solve(start_beta, law, prob.normal(start_beta))

@@ -13,14 +13,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from onboard.analysis.fitdata import FitData
-from onboard.analysis.inversion import InversionResult, StrengthLaw, invert
+from onboard.analysis.inversion import InversionResult, StrengthLaw, coarse_fits, invert
 from onboard.physics.medium import AIR, Medium
 from onboard.physics.params import Probe
 
@@ -34,10 +36,14 @@ MISFIT_PER_BIN = 6.0
 #: ... and the structure must also be large: its RMS over this share of the mean soil deceleration
 #: (an independent sensor chain leaves a small systematic residual at high signal-to-noise).
 MISFIT_SHARE = 0.02
-#: Trial interfaces: this many depths between these shares of the fitted depth range.
-INTERFACE_TRIALS = 7
-INTERFACE_RANGE = (0.15, 0.85)
+#: Trial interfaces: this many depths over the penetration (each layer at least MIN_LAYER_POINTS
+#: fit points), then halved steps around the best down to a sample's depth.
+INTERFACE_TRIALS = 12
 MIN_LAYER_POINTS = 16
+#: Samples within this many sample intervals of the interface's time belong to neither layer: the
+#: anti-alias filter smears the step over a few samples, and the contact's error moves it by one
+#: or two.
+GUARD_SAMPLES = 4
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,12 +58,16 @@ class Layer:
     beta: float
     sigma_c_pa: float
     phi_deg: float
+    top_interval_m: tuple[float, float]  # 90 % range of the top (the interface); (0, 0) at the surface
+    intervals: dict[str, tuple[float, float]]  # 90 % ranges of the soil's properties (as the report's)
 
-    def as_dict(self) -> dict[str, float | str]:
+    def as_dict(self) -> dict[str, Any]:
         return {"top_m": self.top_m, "bottom_m": self.bottom_m,
                 "soil_class": "cohesive" if self.law is StrengthLaw.COHESIVE else "frictional",
                 "rho_f_kgm3": self.rho_f_kgm3, "rho0_kgm3": self.rho0_kgm3, "beta": self.beta,
-                "sigma_c_pa": self.sigma_c_pa, "phi_deg": self.phi_deg}
+                "sigma_c_pa": self.sigma_c_pa, "phi_deg": self.phi_deg,
+                "top_interval_m": list(self.top_interval_m),
+                "intervals": {k: list(v) for k, v in self.intervals.items()}}
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,62 +107,176 @@ def _subset(d: FitData, keep: NDArray[np.bool_]) -> FitData:
                    d.a_smooth_mps2[keep], d.fluid_mps2[keep] if d.fluid_mps2 is not None else None)
 
 
-def _best_law(d: FitData, probe: Probe, g: float, rho0: float | None, medium: Medium = AIR
-              ) -> InversionResult | None:
-    fits = [invert(d, probe, g, law, rho0, intervals=False, medium=medium)
-            for law in (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE)]
+def _best_law(d: FitData, probe: Probe, g: float, medium: Medium = AIR) -> InversionResult | None:
+    """The better of the two laws' coarse fits (rho0 free), or None if neither has a chi2."""
+    fits = coarse_fits(d, probe, g, (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE), medium).values()
     ok = [f for f in fits if math.isfinite(f.chi2)]
     return min(ok, key=lambda f: f.chi2) if ok else None
 
 
 def fit_two_layers(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: float | None,
-                   single_chi2: float, noise2_mps2: float, medium: Medium = AIR
-                   ) -> TwoLayerFit | None:
+                   single_chi2: float, noise2_mps2: float, medium: Medium = AIR,
+                   check: tuple[FitData, float] | None = None) -> TwoLayerFit | None:
     """The best two-layer fit, or None when none explains the trace markedly better: by the BIC, in
     units of the sensor noise variance ``noise2_mps2`` (per sample, inflated for its correlation), and
     by halving chi2 at least (the unit is strict: small systematic misfits must not pass for layers).
 
-    ``single_chi2`` is the homogeneous fit's chi2."""
-    z = data.depth_m
-    if z.size < 2 * MIN_LAYER_POINTS or not noise2_mps2 > 0:
+    ``single_chi2`` is the homogeneous fit's chi2. ``check``: other data (the trace less its
+    spikes) and their homogeneous chi2, on which the layers must win as well: a grain's pulse
+    near the surface is explained by two layers too, but without the pulse no step is left. The
+    interface is searched with coarse fits (a
+    grid over the whole penetration, then halved steps around the best), and each layer then fitted
+    in full, with its intervals."""
+    z, t = data.depth_m, data.t_s
+    if z.size < 2 * MIN_LAYER_POINTS + 2 or not noise2_mps2 > 0:
         return None
-    z_lo, z_hi = float(z[0]), float(z[-1])
-    shares = np.linspace(*INTERFACE_RANGE, INTERFACE_TRIALS)
-    best = _best_split(data, probe, gravity_mps2, rho0_kgm3, z_lo + shares * (z_hi - z_lo), medium)
-    if best is not None:  # once more around the best trial, half a step either side
-        step = 0.5 * (shares[1] - shares[0]) * (z_hi - z_lo)
-        near = _best_split(data, probe, gravity_mps2, rho0_kgm3,
-                           np.array([best[1] - step, best[1] + step]), medium)
-        if near is not None and near[0] < best[0]:
-            best = near
+    dt = float(np.median(np.diff(t) / data.weight[1:]))  # the sensor's sample interval (s)
+    guard_s = GUARD_SAMPLES * dt
+    scan = _Scan(data, probe, gravity_mps2, medium, guard_s)
+    # the cone must have entered the lower layer whole: a layer the tip has only touched is not
+    # the model's (its cone-entry stage, where beta shows, is missing)
+    z_lo = float(z[MIN_LAYER_POINTS])
+    z_hi = min(float(z[-MIN_LAYER_POINTS - 1]), float(z[-1]) - probe.cone_length_m)
+    if not z_hi > z_lo:
+        return None
+    grid = np.linspace(z_lo, z_hi, INTERFACE_TRIALS)
+    for zi in grid:
+        scan.at(float(zi))
+    best = scan.best()
     if best is None:
         return None
-    chi2, zi, fu, fl = best
-    n = max(float(np.sum(data.weight)), 2.0)
-    # the second layer's beta, density and strength, and the interface
-    penalty = 4.0 * math.log(n)
-    gain = (single_chi2 - chi2) / noise2_mps2
+    step = float(grid[1] - grid[0])
+    # halve the step around the best until it is a sample's depth (at the interface's speed)
+    while True:
+        zb = best[1]
+        res = max(float(np.interp(zb, z, data.v_mps)) * dt, 1e-5)
+        if step <= res:
+            break
+        step *= 0.5
+        for zi in (zb - step, zb + step):
+            if z_lo <= zi <= z_hi:
+                scan.at(zi)
+        best = scan.best()
+        assert best is not None
+    zi = best[1]
+    upper, lower = scan.masks(zi)
+    if check is not None and not _wins_on(check, zi, scan, noise2_mps2):
+        return None
+    fu = _final(_subset(data, upper), best[2], probe, gravity_mps2, rho0_kgm3, medium, True)
+    fl = _final(_subset(data, lower), best[3], probe, gravity_mps2, rho0_kgm3, medium, False)
+    if not (math.isfinite(fu.chi2) and math.isfinite(fl.chi2)):
+        return None
+    chi2 = fu.chi2 + fl.chi2
+    gain, penalty = _gain(data, single_chi2, chi2, noise2_mps2)
     if gain <= penalty or chi2 > 0.5 * single_chi2:
         return None
-    layers = (Layer(0.0, zi, fu.law, fu.rho_f_kgm3, fu.rho0_kgm3, fu.beta, fu.sigma_c_pa, fu.phi_deg),
-              Layer(zi, z_hi, fl.law, fl.rho_f_kgm3, fl.rho0_kgm3, fl.beta, fl.sigma_c_pa, fl.phi_deg))
+    v_i = float(np.interp(zi, z, data.v_mps))
+    top_iv = scan.interval(zi, max(step, v_i * guard_s), _sigma2(fu, fl))
+    # the lower layer's intervals are left out: without the cone's entry, its beta and density
+    # rest on the trace's shape alone, which the sensor chain biases beyond them (on 24 layered
+    # drops of the reference generator they held 11 of 28 truths, the top layer's 25 of 28)
+    layers = (_layer(0.0, zi, fu, (0.0, 0.0), dict(fu.intervals)),
+              _layer(zi, float(z[-1]), fl, top_iv, {}))
     return TwoLayerFit(layers, zi, gain, penalty)
 
 
-def _best_split(data: FitData, probe: Probe, g: float, rho0: float | None, interfaces: FloatArray,
-                medium: Medium = AIR) -> tuple[float, float, InversionResult, InversionResult] | None:
-    """(chi2, interface, upper fit, lower fit) of the best of the trial interfaces (m)."""
-    z = data.depth_m
-    best: tuple[float, float, InversionResult, InversionResult] | None = None
-    for zi in interfaces:
-        upper = z < zi
-        if upper.sum() < MIN_LAYER_POINTS or (~upper).sum() < MIN_LAYER_POINTS:
-            continue
-        fu = _best_law(_subset(data, upper), probe, g, rho0, medium)
-        fl = _best_law(_subset(data, ~upper), probe, g, rho0, medium)
-        if fu is None or fl is None:
-            continue
-        chi2 = fu.chi2 + fl.chi2
-        if best is None or chi2 < best[0]:
-            best = (chi2, float(zi), fu, fl)
-    return best
+def with_depth_error(two: TwoLayerFit, depth_m: float, depth_iv_m: tuple[float, float],
+                     contact_half_m: float) -> TwoLayerFit:
+    """The interface's range widened by the depth scale's own error there: the penetration depth's
+    90 % half-width (m) less the contact's share ``contact_half_m``, pro rata to the depth, plus
+    the contact's share whole (it moves every depth alike)."""
+    half = 0.5 * (depth_iv_m[1] - depth_iv_m[0])
+    if not (math.isfinite(half) and depth_m > 0):
+        return two
+    upper, lower = two.layers
+    lo, hi = lower.top_interval_m
+    extra = contact_half_m + max(half - contact_half_m, 0.0) * lower.top_m / depth_m
+    return dataclasses.replace(two, layers=(upper, dataclasses.replace(
+        lower, top_interval_m=(lo - extra, hi + extra))))
+
+
+def _gain(data: FitData, single_chi2: float, chi2: float, noise2: float) -> tuple[float, float]:
+    """(chi2 drop of two layers over one in units of the noise variance, what the BIC charges)."""
+    n = max(float(np.sum(data.weight)), 2.0)
+    # the second layer's beta, density and strength, and the interface
+    return (single_chi2 - chi2) / noise2, 4.0 * math.log(n)
+
+
+def _wins_on(check: tuple[FitData, float], zi: float, scan: _Scan, noise2: float) -> bool:
+    """Whether two layers split at ``zi`` beat one on the check data as well (coarse fits)."""
+    other, single = check
+    upper, lower = _Scan(other, scan.probe, scan.g, scan.medium, scan.guard_s).masks(zi)
+    if upper.sum() < MIN_LAYER_POINTS or lower.sum() < MIN_LAYER_POINTS:
+        return False
+    fu = _best_law(_subset(other, upper), scan.probe, scan.g, scan.medium)
+    fl = _best_law(_subset(other, lower), scan.probe, scan.g, scan.medium)
+    if fu is None or fl is None:
+        return False
+    chi2 = fu.chi2 + fl.chi2
+    gain, penalty = _gain(other, single, chi2, noise2)
+    return gain > penalty and chi2 <= 0.5 * single
+
+
+def _layer(top_m: float, bottom_m: float, f: InversionResult, top_iv: tuple[float, float],
+           intervals: dict[str, tuple[float, float]]) -> Layer:
+    return Layer(top_m, bottom_m, f.law, f.rho_f_kgm3, f.rho0_kgm3, f.beta, f.sigma_c_pa, f.phi_deg,
+                 top_iv, intervals)
+
+
+def _sigma2(fu: InversionResult, fl: InversionResult) -> float:
+    """The two layers' residual variance, inflated for its correlation (m^2/s^4)."""
+    return max(fu.sigma_eff_mps2, fl.sigma_eff_mps2) ** 2
+
+
+def _final(d: FitData, coarse: InversionResult, probe: Probe, g: float, rho0: float | None,
+           medium: Medium, top: bool) -> InversionResult:
+    """A layer's full fit of the law its coarse fit chose, from that fit's beta; the top layer's with
+    its intervals and the contact free, the lower one's with neither (its depths are the
+    contact's)."""
+    start = coarse.beta if rho0 is None and math.isfinite(coarse.beta) else None
+    return invert(d, probe, g, coarse.law, rho0, intervals=top, start_beta=start, medium=medium,
+                  contact_free=top)
+
+
+class _Scan:
+    """Trial interfaces and their coarse two-layer chi2, remembered for the interval."""
+
+    def __init__(self, data: FitData, probe: Probe, g: float, medium: Medium, guard_s: float
+                 ) -> None:
+        self.data, self.probe, self.g, self.medium, self.guard_s = data, probe, g, medium, guard_s
+        self.tried: dict[float, tuple[float, float, InversionResult, InversionResult]] = {}
+
+    def masks(self, zi: float) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+        """The samples of the upper and the lower layer: those within the guard of the interface's
+        time belong to neither (the sensor's filter smears the step over a few samples)."""
+        d = self.data
+        t_i = float(np.interp(zi, d.depth_m, d.t_s))
+        near = np.abs(d.t_s - t_i) < self.guard_s + 0.5 * d.weight * self.guard_s / GUARD_SAMPLES
+        return (d.depth_m < zi) & ~near, (d.depth_m >= zi) & ~near
+
+    def at(self, zi: float) -> None:
+        if zi in self.tried:
+            return
+        upper, lower = self.masks(zi)
+        if upper.sum() < MIN_LAYER_POINTS or lower.sum() < MIN_LAYER_POINTS:
+            return
+        fu = _best_law(_subset(self.data, upper), self.probe, self.g, self.medium)
+        fl = _best_law(_subset(self.data, lower), self.probe, self.g, self.medium)
+        if fu is not None and fl is not None:
+            self.tried[zi] = (fu.chi2 + fl.chi2, zi, fu, fl)
+
+    def best(self) -> tuple[float, float, InversionResult, InversionResult] | None:
+        return min(self.tried.values(), key=lambda x: x[0]) if self.tried else None
+
+    def interval(self, zi: float, half_m: float, sigma2: float) -> tuple[float, float]:
+        """90 % range of the interface (m): the trials within 2.71 sigma^2 of the best chi2, each
+        out to the fit points either side of it (the interface lies somewhere between them), and at
+        least ``half_m`` either side of the best."""
+        best = min(x[0] for x in self.tried.values())
+        lo, hi = zi - half_m, zi + half_m
+        z = self.data.depth_m
+        for zt, x in self.tried.items():
+            if x[0] - best <= 2.71 * sigma2:
+                upper, lower = self.masks(zt)
+                lo, hi = min(lo, float(z[upper][-1])), max(hi, float(z[lower][0]))
+        return lo, hi

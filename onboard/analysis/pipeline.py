@@ -32,6 +32,7 @@ from onboard.analysis.layers import (
     TwoLayerFit,
     fit_two_layers,
     misfit_statistic,
+    with_depth_error,
 )
 from onboard.analysis.level_change import last_level_start
 from onboard.analysis.model_curve import model_curve
@@ -53,6 +54,7 @@ from onboard.analysis.second_pass import (
 )
 from onboard.analysis.shares import other_share, soil_accel
 from onboard.analysis.spikes import Spikes, find_spikes
+from onboard.analysis.uncertainty import Z90
 from onboard.detect import DetectorConfig, detect_impacts
 from onboard.impact import Flag, Impact
 from onboard.physics import Soil, simulate
@@ -129,7 +131,13 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     if spikes.count <= FEW_SPIKES or spikes.steps:
         # a layer interface also leaves a bump or two in a smooth fit's residual (or a pulse too
         # large for a grain): where two layers explain the trace, those are not grains
-        layered = _layers(data, smooth, m, cfg, flags)
+        # the two layers must explain the trace without the spikes' samples: a grain's pulse is
+        # no interface (a layer's step is still there without it)
+        spiky = spikes.mask if spikes.count else None
+        without = data if spiky is None else prepare(
+            kin, probe, soil_a, exclude=spiky | clipped if clipped is not None else spiky,
+            fluid_mps2=fluid)
+        layered = _layers(data, smooth, m, cfg, flags, without)
         if layered is not None:
             spikes = Spikes(np.zeros(0), np.zeros(0), spikes.threshold_mps2, 0.0)
     min_sc = _softest_clay_pa(cfg)
@@ -176,13 +184,16 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     if fit.success and Flag.MODEL_MISFIT in flags and moves_contact(m, fit, dt):
         # the reanchoring left a shift that soaks up the misfit: the onset's contact stands
         report = at_onset_contact(report, m)
-    if layered is not None:
-        report = dataclasses.replace(report, layers=[x.as_dict() for x in layered.layers])
     if fit.success:
         report = with_constants(report, impact, m, fit, data, cfg, clip.velocity_sd_mps,
                                 clip_time(clip, impact.t_s, m))
     elif cfg.medium.water:  # the mudline, speed and depth keep their uncertainty without a soil fit
         report = with_kinematics(report, impact, m, cfg, clip.velocity_sd_mps)
+    if layered is not None:
+        lo, hi = report.intervals.get("penetration_depth_m", [math.nan, math.nan])
+        c_half = Z90 * m.contact_sd_s * m.impact_velocity_mps
+        layered = with_depth_error(layered, m.penetration_depth_m, (lo, hi), c_half)
+        report = dataclasses.replace(report, layers=[x.as_dict() for x in layered.layers])
     resim = model_fit(report, cfg, m.kinematics) if cfg.resimulate and fit.success else None
     yield ImpactAnalysis(report, kin, resim)
 
@@ -227,9 +238,10 @@ def _preliminary(impact: Impact, m: MeasuredImpact, data: FitData, cfg: Analysis
 
 
 def _layers(data: FitData, fit: InversionResult, m: MeasuredImpact, cfg: AnalysisConfig,
-            flags: set[Flag]) -> TwoLayerFit | None:
-    """Flag structure left in the residual (``model_misfit``) and, where two layers explain it
-    markedly better, return them (``layered``)."""
+            flags: set[Flag], without: FitData) -> TwoLayerFit | None:
+    """Flag structure left in the residual of ``fit`` to ``data`` (``model_misfit``) and, where
+    two layers explain it markedly better than one, return them (``layered``); they must do so
+    on ``without`` (the data less any spikes) too."""
     # a fit at the edge of beta's range still has a model, and its residual says as much
     if fit.model_accel_mps2.size != data.accel_mps2.size or not math.isfinite(fit.chi2):
         return None
@@ -239,8 +251,10 @@ def _layers(data: FitData, fit: InversionResult, m: MeasuredImpact, cfg: Analysi
     if not (stat > MISFIT_PER_BIN and rms > MISFIT_SHARE * scale):
         return None
     flags.add(Flag.MODEL_MISFIT)
+    check = None if without is data else (without, _best_fit(quick_fits(
+        without, cfg.probe, cfg.gravity_mps2, SMOOTH_LAWS, cfg.medium)).chi2)
     two = fit_two_layers(data, cfg.probe, cfg.gravity_mps2, cfg.rho0_kgm3, fit.chi2, noise * noise,
-                         cfg.medium)
+                         cfg.medium, check)
     if two is not None:
         flags.add(Flag.LAYERED)
     return two
