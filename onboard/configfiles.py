@@ -2,8 +2,9 @@
 
 PROBE.toml keys: mass_kg, diameter_m, cone_half_angle_deg, aftbody_length_m, friction_coefficient, k0;
 optional: friction_coefficient_uncertainty, k0_uncertainty, gain_uncertainty (relative 1 sd; defaults
-0.2, 0.2, 0.01); for water drops volume_m3 (default: the solid cone and aftbody) and
-drag_coefficient (default 0.8).
+0.2, 0.2, 0.01); sensor_delay_s (the sensor chain's group delay, s, from its datasheet: the contact
+is then reported on the probe's clock; default unknown); for water drops volume_m3 (default: the
+solid cone and aftbody) and drag_coefficient (default 0.8).
 SOIL.toml keys: rho0_kgm3, beta (or rho_f_kgm3), sigma_c_pa, phi_deg.
 Every value must lie within its physical bounds (onboard.bounds).
 """
@@ -27,7 +28,7 @@ PROBE_KEYS = ("mass_kg", "diameter_m", "cone_half_angle_deg", "aftbody_length_m"
 WATER_KEYS = ("volume_m3", "drag_coefficient")
 #: optional probe-file keys: relative 1-sd uncertainty of the constants the inversion takes as known
 UNCERTAINTY_KEYS = {"friction_coefficient_uncertainty": "friction_rel", "k0_uncertainty": "k0_rel",
-                    "gain_uncertainty": "gain_rel"}
+                    "gain_uncertainty": "gain_rel", "sensor_delay_s": "sensor_delay_s"}
 SOIL_KEYS = ("rho0_kgm3", "beta", "rho_f_kgm3", "sigma_c_pa", "phi_deg")
 
 

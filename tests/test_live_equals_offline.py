@@ -52,9 +52,10 @@ def test_replayed_live_report_equals_offline_analysis(tmp_path: Path) -> None:
     csv, probe = tmp_path / "drop.csv", tmp_path / "probe.toml"
     _trace(csv)
     # stated uncertainties other than the defaults: the service must read them from the probe
-    # file as analyze does (it took the defaults, and its intervals differed)
+    # file as analyze does (it took the defaults, and its intervals differed); and the sensor's
+    # delay, which moves the contact
     probe.write_text(bluedrop_probe_toml() + "friction_coefficient_uncertainty = 0.1\n"
-                     "k0_uncertainty = 0.05\ngain_uncertainty = 0.02\n")
+                     "k0_uncertainty = 0.05\ngain_uncertainty = 0.02\nsensor_delay_s = 3e-4\n")
     out = subprocess.run([sys.executable, "-m", "onboard", "analyze", str(csv), "--probe", str(probe),
                           "--json", *FIELD_FLAGS], capture_output=True, text=True, timeout=120,
                          cwd=REPO)  # fmt: skip

@@ -103,11 +103,11 @@ def test_the_probe_files_stated_uncertainties_reach_the_analysis(tmp_path: Path)
     assert load_config(None).uncertainty == ConstantsUncertainty()
     probe = tmp_path / "probe.toml"
     probe.write_text((ROOT / "examples" / "probe_paper.toml").read_text()
-                     + "k0_uncertainty = 0.05\ngain_uncertainty = 0.02\n")
+                     + "k0_uncertainty = 0.05\ngain_uncertainty = 0.02\nsensor_delay_s = 1e-4\n")
     f = tmp_path / "svc.toml"
     f.write_text(f"[service]\nprobe_file = '{probe}'\n")
     u = load_config(f).uncertainty
-    assert (u.friction_rel, u.k0_rel, u.gain_rel) == (0.2, 0.05, 0.02)
+    assert (u.friction_rel, u.k0_rel, u.gain_rel, u.sensor_delay_s) == (0.2, 0.05, 0.02, 1e-4)
     f.write_text("[probe]\nmass_kg = 8.0\ndiameter_m = 0.051\ncone_half_angle_deg = 30.0\n"
                  "aftbody_length_m = 0.4\nfriction_coefficient = 0.3\nk0 = 0.5\n"
                  "friction_coefficient_uncertainty = 0.1\n")

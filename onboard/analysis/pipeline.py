@@ -41,6 +41,7 @@ from onboard.analysis.reporting import (
     at_onset_contact,
     build_report,
     empty_report,
+    on_motion_clock,
     without_soil,
 )
 from onboard.analysis.result import ImpactAnalysis, Kinematics, ModelFit
@@ -75,7 +76,15 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     """The analysis of one impact in stages, each a complete ImpactAnalysis: once the kinematics
     and a coarse class are known, a preliminary one (class, impact velocity, depth, peak; no soil
     properties, no intervals); then the full one (the final inversion, its intervals, layers; its
-    class may differ). An impact that cannot be analysed gives its one (final) analysis at once."""
+    class may differ). An impact that cannot be analysed gives its one (final) analysis at once.
+    Where the probe file states the sensor's delay, every report's contact is on the probe's
+    clock."""
+    delay = cfg.uncertainty.sensor_delay_s
+    for a in _stages(impact, cfg):
+        yield a if delay is None else dataclasses.replace(a, report=on_motion_clock(a.report, delay))
+
+
+def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
     probe, g = cfg.probe, cfg.gravity_mps2
     flags: set[Flag] = set(impact.flags)
     raw0 = impact.accel_mps2  # as the ADC gave it (the pinned samples at the rail)

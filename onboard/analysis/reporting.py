@@ -58,6 +58,16 @@ def without_soil(report: SoilReport) -> SoilReport:
                                resilient_modulus_mpa=None, grain_size_mm=None)
 
 
+def on_motion_clock(report: SoilReport, delay_s: float) -> SoilReport:
+    """The contact time and its interval on the probe's clock (s): the sensor chain's stated delay
+    taken off (the speed, depth and duration do not move: the whole reading lags alike)."""
+    iv = dict(report.intervals)
+    if "t_contact_s" in iv:
+        lo, hi = iv["t_contact_s"]
+        iv["t_contact_s"] = [lo - delay_s, hi - delay_s]
+    return dataclasses.replace(report, t_contact_s=report.t_contact_s - delay_s, intervals=iv)
+
+
 def at_onset_contact(report: SoilReport, m: MeasuredImpact) -> SoilReport:
     """The report with the contact, depth and duration of the measurement (the onset fit's
     contact) instead of the soil fit's."""

@@ -29,20 +29,32 @@ FLOOR_V_REL = 0.0008
 FLOOR_Z_REL = 0.0015
 
 
+#: A stated sensor delay longer than this (s) is a unit error, not a filter (a 10 Hz corner).
+MAX_SENSOR_DELAY_S = 0.02
+
+
 @dataclass(frozen=True, slots=True)
 class ConstantsUncertainty:
-    """Relative 1-sd uncertainty of the constants the inversion takes as known (dimensionless):
-    for mu and K0 a lognormal sd (known to a factor exp(sd)), for the gain a normal one."""
+    """What the probe file states about the constants the analysis takes as known: relative 1-sd
+    uncertainty (dimensionless) of mu and K0 (a lognormal sd, known to a factor exp(sd)) and of
+    the gain (a normal one); and the sensor chain's delay where its datasheet gives it
+    (``sensor_delay_s``, s: the anti-alias filter's group delay, the reading lagging the motion by
+    as much; None when unknown)."""
 
     friction_rel: float = 0.2
     k0_rel: float = 0.2
     gain_rel: float = 0.01
+    sensor_delay_s: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("friction_rel", "k0_rel", "gain_rel"):
             val = getattr(self, name)
             if not (math.isfinite(val) and 0.0 <= val <= 1.0):
                 raise ConfigError(name, f"must be a relative uncertainty in [0, 1], got {val!r}")
+        d = self.sensor_delay_s
+        if d is not None and not (math.isfinite(d) and 0.0 <= d <= MAX_SENSOR_DELAY_S):
+            raise ConfigError("sensor_delay_s",
+                              f"must be a delay in [0, {MAX_SENSOR_DELAY_S}] s, got {d!r}")
 
 
 @dataclass(frozen=True, slots=True)
