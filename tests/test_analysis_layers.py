@@ -4,6 +4,7 @@ layers with the interface and the sand found."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import pytest
@@ -11,6 +12,7 @@ from committed_set import load_drop
 
 from onboard.analysis.pipeline import AnalysisConfig, analyze_trace
 from onboard.configfiles import load_probe
+from onboard.report import SoilReport
 from sim_sitl.presets import LAYER_INTERFACE_M, get_preset
 from sim_sitl.synth import synthesize
 
@@ -59,6 +61,9 @@ def test_a_thin_clay_over_sand_is_found_with_its_strength(drop: str) -> None:
     assert s_lo <= clay["sigma_c_pa"] <= s_hi
     # the lower layer has no intervals (its beta and density are not sharp enough to have any)
     assert bottom["intervals"] == {}
+    # the layers (nested ranges and all) go through the report's JSON form unchanged
+    text = json.dumps(rep.to_dict(), sort_keys=True)
+    assert json.dumps(SoilReport.from_dict(json.loads(text)).to_dict(), sort_keys=True) == text
 
 
 @pytest.mark.parametrize("drop", ["025", "084", "088"])
