@@ -93,7 +93,9 @@ class SoilReport:
         "missing samples", short="missing", about="inside the impact window"))
     model_version: str = field(default="paper-1", metadata=spec("model"))
     layers: list[dict[str, Any]] = field(default_factory=list, metadata=spec(
-        "layers", displays=NOWHERE, about="a two-layer fit, top first: depth range (m) and soil (SI)"))
+        "layers", displays=NOWHERE,
+        about="a two-layer fit, top first: depth range (m) and soil (SI); top_interval_m the 90 %"
+              " range of the layer's top, intervals those of the top layer's soil"))
     # The field outputs (docs/field.md), None until computed (a preliminary report) or where they
     # do not apply; maxima are taken below the cone length.
     q_dyn_max_pa: float | None = field(default=None, metadata=spec(
