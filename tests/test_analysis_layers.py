@@ -43,7 +43,7 @@ def test_the_layered_preset_is_flagged_and_reported_as_two_layers(v0: float) -> 
 def test_a_thin_clay_over_sand_is_found_with_its_strength(drop: str) -> None:
     """The independent generator's clay crust over sand (0.146 m over 2.19 m of sand, 0.076 m over
     0.79 m): the interface searched over the whole penetration (it lies at 7-9 % of the depth),
-    the samples around it in neither layer. Measured: interface 0.164 and 0.075 m, the clay's
+    the samples around it in neither layer. Measured: interface 0.156 and 0.075 m, the clay's
     sigma_c 158.9 and 82.3 kPa against 159.2 and 83.4 (before: an interface at 0.20 m and 0.079 m,
     the clay without strength)."""
     t, a, cfg, truth = load_drop(drop)

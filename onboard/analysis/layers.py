@@ -6,9 +6,11 @@
   chi2 with one degree of freedom a bin. Far above that, the trace has structure the model lacks.
 * Two layers. The model's force at a depth depends only on the local depth, speed, deceleration and the
   compaction beta, so a layered ground is fitted as two data sets: the samples above a trial interface
-  and those below, each with its own beta, density and strength law. The interface is searched on a grid
-  of depths; two layers are reported when they lower chi2 by more than the Bayesian information
-  criterion charges for the extra parameters (k ln n, in units of the residual variance).
+  and those below (the points at the interface in neither), each with its own beta, density and
+  strength law. The interface is searched over the whole penetration; two layers are reported when
+  they lower chi2 by more than the Bayesian information criterion charges for the extra
+  parameters (k ln n, in units of the residual variance), on the trace and on the trace less its
+  spikes.
 """
 
 from __future__ import annotations
@@ -124,9 +126,8 @@ def fit_two_layers(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: 
     ``single_chi2`` is the homogeneous fit's chi2. ``check``: other data (the trace less its
     spikes) and their homogeneous chi2, on which the layers must win as well: a grain's pulse
     near the surface is explained by two layers too, but without the pulse no step is left. The
-    interface is searched with coarse fits (a
-    grid over the whole penetration, then halved steps around the best), and each layer then fitted
-    in full, with its intervals."""
+    interface is searched with coarse fits (a grid over the whole penetration, then halved steps
+    around the best), and each layer then fitted in full; the top layer's intervals are kept."""
     z, t = data.depth_m, data.t_s
     if z.size < 2 * MIN_LAYER_POINTS + 2 or not noise2_mps2 > 0:
         return None
@@ -174,7 +175,7 @@ def fit_two_layers(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: 
     top_iv = scan.interval(zi, max(step, v_i * guard_s), _sigma2(fu, fl))
     # the lower layer's intervals are left out: without the cone's entry, its beta and density
     # rest on the trace's shape alone, which the sensor chain biases beyond them (on 24 layered
-    # drops of the reference generator they held 11 of 28 truths, the top layer's 25 of 28)
+    # drops of the reference generator they held 13 of 24 truths, the top layer's 21 of 24)
     layers = (_layer(0.0, zi, fu, (0.0, 0.0), dict(fu.intervals)),
               _layer(zi, float(z[-1]), fl, top_iv, {}))
     return TwoLayerFit(layers, zi, gain, penalty)
@@ -230,11 +231,12 @@ def _sigma2(fu: InversionResult, fl: InversionResult) -> float:
 
 def _final(d: FitData, coarse: InversionResult, probe: Probe, g: float, rho0: float | None,
            medium: Medium, top: bool) -> InversionResult:
-    """A layer's full fit of the law its coarse fit chose, from that fit's beta; the top layer's with
-    its intervals and the contact free, the lower one's with neither (its depths are the
-    contact's)."""
+    """A layer's full fit of the law its coarse fit chose, from that fit's beta; the contact is free
+    in the top layer's only (the lower one's depths are the contact's)."""
     start = coarse.beta if rho0 is None and math.isfinite(coarse.beta) else None
-    return invert(d, probe, g, coarse.law, rho0, intervals=top, start_beta=start, medium=medium,
+    # the lower layer too gets the full search the intervals need (a quick fit settles near its
+    # start: its phi erred 5.2 deg at the median on 11 drops, 1.4 with the search)
+    return invert(d, probe, g, coarse.law, rho0, start_beta=start, medium=medium,
                   contact_free=top)
 
 
