@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from onboard.analysis.inversion import InversionResult, StrengthLaw
 from onboard.analysis.spikes import Spikes
+from onboard.physics.medium import Medium
 from onboard.report import SoilClass
 
 #: Spikes needed to call a soil grainy (one clear grain contact in a smooth matrix makes it mixed).
@@ -38,6 +39,11 @@ ONE_SPIKE_CONFIDENCE = 0.68
 #: 23 cohesive reports below 3.3 kPa were all sands, their weakest clay fitted 7 kPa. Not under
 #: water, where fluid mud is ground.
 SIGMA_C_SOIL_MIN_PA = 3400.0
+
+
+def softest_clay_pa(medium: Medium) -> float:
+    """The weakest cohesive fit that is a clay (Pa): none under water, where fluid mud is ground."""
+    return 0.0 if medium.water else SIGMA_C_SOIL_MIN_PA
 
 
 @dataclass(frozen=True, slots=True)

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from onboard.analysis.classify import softest_clay_pa
 from onboard.analysis.fitdata import FitData
 from onboard.analysis.inversion import InversionResult, StrengthLaw, coarse_fits, invert
 from onboard.physics.medium import AIR, Medium
@@ -110,9 +111,13 @@ def _subset(d: FitData, keep: NDArray[np.bool_]) -> FitData:
 
 
 def _best_law(d: FitData, probe: Probe, g: float, medium: Medium = AIR) -> InversionResult | None:
-    """The better of the two laws' coarse fits (rho0 free), or None if neither has a chi2."""
-    fits = coarse_fits(d, probe, g, (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE), medium).values()
-    ok = [f for f in fits if math.isfinite(f.chi2)]
+    """The better of the two laws' coarse fits (rho0 free), or None if neither has a chi2; a
+    cohesive fit weaker than the softest clay is a sand's (as for a homogeneous ground, classify)."""
+    fits = coarse_fits(d, probe, g, (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE), medium)
+    ok = [f for f in fits.values() if math.isfinite(f.chi2)]
+    fric = fits[StrengthLaw.FRICTIONAL]
+    if math.isfinite(fric.chi2) and fits[StrengthLaw.COHESIVE].sigma_c_pa < softest_clay_pa(medium):
+        return fric
     return min(ok, key=lambda f: f.chi2) if ok else None
 
 

@@ -13,7 +13,7 @@ from collections.abc import Iterator
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.analysis.classify import MIN_SPIKES, SIGMA_C_SOIL_MIN_PA, classify
+from onboard.analysis.classify import MIN_SPIKES, classify, softest_clay_pa
 from onboard.analysis.clipping import fill_clipped, pinned_runs
 from onboard.analysis.config import AnalysisConfig
 from onboard.analysis.contact_sd import contact_sd_s
@@ -149,7 +149,7 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
         layered = _layers(data, smooth, m, cfg, flags, without)
         if layered is not None:
             spikes = Spikes(np.zeros(0), np.zeros(0), spikes.threshold_mps2, 0.0)
-    min_sc = _softest_clay_pa(cfg)
+    min_sc = softest_clay_pa(cfg.medium)
     cls = classify(fits, spikes, 0.5, spikes.spacing_ratio(probe.mass_kg), min_sc)
     if Flag.MODEL_MISFIT in flags:  # the report shows the homogeneous model's doubt
         cls = dataclasses.replace(cls, confidence=min(cls.confidence, MISFIT_CONFIDENCE))
@@ -239,7 +239,7 @@ def _preliminary(impact: Impact, m: MeasuredImpact, data: FitData, cfg: Analysis
     kin = m.kinematics
     spikes = _spikes_of(rough, kin.t_s, kin.depth_m, kin.v_mps, soil_a, m, cfg, clipped, fluid)
     cls = classify(coarse, spikes, 0.5, spikes.spacing_ratio(cfg.probe.mass_kg),
-                   _softest_clay_pa(cfg))
+                   softest_clay_pa(cfg.medium))
     early = without_soil(build_report(impact, m, coarse.get(cls.law, rough), cls, spikes, set(flags),
                                   soil_a, cfg))
     yield ImpactAnalysis(dataclasses.replace(
@@ -267,11 +267,6 @@ def _layers(data: FitData, fit: InversionResult, m: MeasuredImpact, cfg: Analysi
     if two is not None:
         flags.add(Flag.LAYERED)
     return two
-
-
-def _softest_clay_pa(cfg: AnalysisConfig) -> float:
-    """The weakest cohesive fit that is a clay (Pa): none under water, where fluid mud is ground."""
-    return 0.0 if cfg.medium.water else SIGMA_C_SOIL_MIN_PA
 
 
 #: A record that ends soon after the stop (no rest window) still gives the speed, integrated back
