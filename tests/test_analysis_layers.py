@@ -74,3 +74,13 @@ def test_a_grain_near_the_surface_is_not_a_layer(drop: str) -> None:
     t, a, cfg, truth = load_drop(drop)
     (res,) = analyze_trace(t, a, cfg)
     assert "layered" not in res.report.flags and res.report.soil_class == truth["soil_class"]
+
+
+def test_a_sand_is_not_split_into_a_weak_clay_and_a_sand() -> None:
+    """Committed 071, a sand whose residual shows structure: its layers' fits took a cohesive law
+    of 0.5 kPa for one part, which no clay is (the softest clay bound, 3.4 kPa); as a homogeneous
+    ground's, such a fit is a sand's, and the sand is no longer reported as two layers."""
+    t, a, cfg, truth = load_drop("071")
+    (res,) = analyze_trace(t, a, cfg)
+    assert "layered" not in res.report.flags and res.report.layers == []
+    assert res.report.soil_class == truth["soil_class"] == "frictional"
