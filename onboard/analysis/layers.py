@@ -137,8 +137,7 @@ def fit_two_layers(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: 
     if z.size < 2 * MIN_LAYER_POINTS + 2 or not noise2_mps2 > 0:
         return None
     dt = float(np.median(np.diff(t) / data.weight[1:]))  # the sensor's sample interval (s)
-    guard_s = GUARD_SAMPLES * dt
-    scan = _Scan(data, probe, gravity_mps2, medium, guard_s)
+    scan = _Scan(data, probe, gravity_mps2, medium, dt)
     # the cone must have entered the lower layer whole: a layer the tip has only touched is not
     # the model's (its cone-entry stage, where beta shows, is missing)
     z_lo = float(z[MIN_LAYER_POINTS])
@@ -174,10 +173,10 @@ def fit_two_layers(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: 
         return None
     chi2 = fu.chi2 + fl.chi2
     gain, penalty = _gain(data, single_chi2, chi2, noise2_mps2)
-    if gain <= penalty or chi2 > 0.5 * single_chi2:
+    if not _wins(gain, penalty, chi2, single_chi2):
         return None
     v_i = float(np.interp(zi, z, data.v_mps))
-    top_iv = scan.interval(zi, max(step, v_i * guard_s), _sigma2(fu, fl))
+    top_iv = scan.interval(zi, max(step, v_i * scan.guard_s), _sigma2(fu, fl))
     # the lower layer's intervals are left out: without the cone's entry, its beta and density
     # rest on the trace's shape alone, which the sensor chain biases beyond them (on 24 layered
     # drops of the reference generator they held 13 of 24 truths, the top layer's 21 of 24)
@@ -208,19 +207,19 @@ def _gain(data: FitData, single_chi2: float, chi2: float, noise2: float) -> tupl
     return (single_chi2 - chi2) / noise2, 4.0 * math.log(n)
 
 
+def _wins(gain: float, penalty: float, chi2: float, single_chi2: float) -> bool:
+    """Do two layers (``chi2``, their ``gain`` and BIC ``penalty`` from :func:`_gain`) explain the
+    data markedly better than one: past the penalty, and at most half the single chi2?"""
+    return gain > penalty and chi2 <= 0.5 * single_chi2
+
+
 def _wins_on(check: tuple[FitData, float], zi: float, scan: _Scan, noise2: float) -> bool:
     """Whether two layers split at ``zi`` beat one on the check data as well (coarse fits)."""
     other, single = check
-    upper, lower = _Scan(other, scan.probe, scan.g, scan.medium, scan.guard_s).masks(zi)
-    if upper.sum() < MIN_LAYER_POINTS or lower.sum() < MIN_LAYER_POINTS:
-        return False
-    fu = _best_law(_subset(other, upper), scan.probe, scan.g, scan.medium)
-    fl = _best_law(_subset(other, lower), scan.probe, scan.g, scan.medium)
-    if fu is None or fl is None:
-        return False
-    chi2 = fu.chi2 + fl.chi2
-    gain, penalty = _gain(other, single, chi2, noise2)
-    return gain > penalty and chi2 <= 0.5 * single
+    on_other = _Scan(other, scan.probe, scan.g, scan.medium, scan.dt_s)
+    on_other.at(zi)
+    best = on_other.best()
+    return best is not None and _wins(*_gain(other, single, best[0], noise2), best[0], single)
 
 
 def _layer(top_m: float, bottom_m: float, f: InversionResult, top_iv: tuple[float, float],
@@ -248,17 +247,20 @@ def _final(d: FitData, coarse: InversionResult, probe: Probe, g: float, rho0: fl
 class _Scan:
     """Trial interfaces and their coarse two-layer chi2, remembered for the interval."""
 
-    def __init__(self, data: FitData, probe: Probe, g: float, medium: Medium, guard_s: float
+    def __init__(self, data: FitData, probe: Probe, g: float, medium: Medium, dt_s: float
                  ) -> None:
-        self.data, self.probe, self.g, self.medium, self.guard_s = data, probe, g, medium, guard_s
+        """``dt_s``: the sensor's sample interval (s)."""
+        self.data, self.probe, self.g, self.medium, self.dt_s = data, probe, g, medium, dt_s
+        self.guard_s = GUARD_SAMPLES * dt_s
         self.tried: dict[float, tuple[float, float, InversionResult, InversionResult]] = {}
 
     def masks(self, zi: float) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
         """The samples of the upper and the lower layer: those within the guard of the interface's
-        time belong to neither (the sensor's filter smears the step over a few samples)."""
+        time (a block mean's half span added) belong to neither (the sensor's filter smears the
+        step over a few samples)."""
         d = self.data
         t_i = float(np.interp(zi, d.depth_m, d.t_s))
-        near = np.abs(d.t_s - t_i) < self.guard_s + 0.5 * d.weight * self.guard_s / GUARD_SAMPLES
+        near = np.abs(d.t_s - t_i) < self.guard_s + 0.5 * d.weight * self.dt_s
         return (d.depth_m < zi) & ~near, (d.depth_m >= zi) & ~near
 
     def at(self, zi: float) -> None:
