@@ -136,16 +136,15 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
     fits = quick_fits(data, probe, g, SMOOTH_LAWS, med)
     smooth = _best_fit(fits)
     spikes = _spikes_of(smooth, kin.t_s, kin.depth_m, kin.v_mps, soil_a, m, cfg, clipped, fluid)
+    # the fit points less the spikes' samples: the matrix's, between grain contacts (below), and
+    # what two layers must explain as well (a grain's pulse is no interface; a step remains)
+    without = data if not spikes.count else prepare(
+        kin, probe, soil_a, exclude=spikes.mask | clipped if clipped is not None else spikes.mask,
+        fluid_mps2=fluid)
     layered = None
     if spikes.count <= FEW_SPIKES or spikes.steps:
         # a layer interface also leaves a bump or two in a smooth fit's residual (or a pulse too
         # large for a grain): where two layers explain the trace, those are not grains
-        # the two layers must explain the trace without the spikes' samples: a grain's pulse is
-        # no interface (a layer's step is still there without it)
-        spiky = spikes.mask if spikes.count else None
-        without = data if spiky is None else prepare(
-            kin, probe, soil_a, exclude=spiky | clipped if clipped is not None else spiky,
-            fluid_mps2=fluid)
         layered = _layers(data, smooth, m, cfg, flags, without)
         if layered is not None:
             spikes = Spikes(np.zeros(0), np.zeros(0), spikes.threshold_mps2, 0.0)
@@ -156,8 +155,7 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
     share = 0.5  # the free split of the strength votes only where a mixed soil is possible
     if spikes.count >= MIN_SPIKES:
         # grains: fit the matrix on the samples between the contacts, both parameters free too
-        data = prepare(kin, probe, soil_a, exclude=spikes.mask | clipped
-                       if clipped is not None else spikes.mask, fluid_mps2=fluid)
+        data = without
         # the smooth fits' betas start these (taking the spikes out moves beta little)
         starts = {law: f.beta for law, f in fits.items()}
         starts[StrengthLaw.COHESIVE_FRICTIONAL] = smooth.beta
