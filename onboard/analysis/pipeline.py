@@ -77,11 +77,13 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     and a coarse class are known, a preliminary one (class, impact velocity, depth, peak; no soil
     properties, no intervals); then the full one (the final inversion, its intervals, layers; its
     class may differ). An impact that cannot be analysed gives its one (final) analysis at once.
-    Where the probe file states the sensor's delay, every report's contact is on the probe's
-    clock."""
+    Every report's contact is on the probe's clock (:func:`on_motion_clock`: the sensor's delay
+    taken off where the probe file states it, allowed for in the interval where not)."""
     delay = cfg.uncertainty.sensor_delay_s
+    # too few samples for a sample interval: no allowance
+    dt = sample_interval_s(impact.t_s) if impact.t_s.size > 2 else 0.0
     for a in _stages(impact, cfg):
-        yield a if delay is None else dataclasses.replace(a, report=on_motion_clock(a.report, delay))
+        yield dataclasses.replace(a, report=on_motion_clock(a.report, delay, dt))
 
 
 def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:

@@ -120,7 +120,7 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
     extra.update(kin)
     values = {f.name: getattr(report, f.name) for f in dataclasses.fields(report)
               if isinstance(getattr(report, f.name), float)}
-    iv = _filter_delay(widen(report.intervals, values, extra), impact, cfg)
+    iv = widen(report.intervals, values, extra)
     if "sigma_c_pa" in iv:  # the estimates follow the widened strength
         est = estimates(report.sigma_c_pa, report.soil_class, (iv["sigma_c_pa"][0], iv["sigma_c_pa"][1]))
         for key, e_iv in (("cbr", est.cbr_interval), ("resilient_modulus_mpa",
@@ -178,27 +178,7 @@ def with_kinematics(report: SoilReport, impact: Impact, m: MeasuredImpact, cfg: 
     the soil fit failed: they do not rest on it), as :func:`with_constants` gives them."""
     extra = _kinematic_sd(report, impact, m, clipped_mps, m.scale_sd)
     values = {k: getattr(report, k) for k in extra}
-    return dataclasses.replace(report, intervals=_filter_delay(widen(report.intervals, values, extra),
-                                                               impact, cfg))
-
-
-#: The anti-alias filter's delay, unknown to the analysis, at most this many sample intervals: a
-#: Butterworth of order 1 or 2 with its corner at 0.15-0.4 of the rate delays the reading 0.4-1.1
-#: samples (1/(2 pi fc) and sqrt(2)/(2 pi fc)); the contact found on the sensor's clock is late
-#: by as much, so its interval reaches that much earlier (where the probe file does not state the
-#: delay; where it does, the pipeline takes it off the contact, onboard.analysis.reporting).
-FILTER_DELAY_SAMPLES = 1.0
-
-
-def _filter_delay(iv: dict[str, list[float]], impact: Impact, cfg: AnalysisConfig
-                  ) -> dict[str, list[float]]:
-    """The contact time's interval with its lower end FILTER_DELAY_SAMPLES earlier, unless the
-    sensor's delay is stated."""
-    t = impact.t_s
-    if "t_contact_s" in iv and t.size > 2 and cfg.uncertainty.sensor_delay_s is None:
-        lo, hi = iv["t_contact_s"]
-        iv["t_contact_s"] = [lo - FILTER_DELAY_SAMPLES * sample_interval_s(t), hi]
-    return iv
+    return dataclasses.replace(report, intervals=widen(report.intervals, values, extra))
 
 
 def _kinematic_sd(report: SoilReport, impact: Impact, m: MeasuredImpact, clipped_mps: float,
