@@ -1,4 +1,5 @@
-"""Trace CSV files (``time_s,accel_mps2``): the one place that reads and writes them.
+"""Trace CSV files (``time_s,accel_mps2``, or ``time_s,accel_g`` for values in standard g): the one
+place that reads and writes them.
 
 A board with several accelerometer ranges writes one column per range instead of ``accel_mps2``:
 ``time_s,accel_18g_mps2,accel_250g_mps2`` (the full scale in g in the name), which ``onboard
@@ -18,8 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from onboard.errors import TraceError
+from onboard.units import G0_MPS2
 
 HEADER = ("time_s", "accel_mps2")
+#: the column of a trace written in g (standard gravity, 9.80665 m/s^2) instead of m/s^2
+G_COLUMN = "accel_g"
 #: The column of one range in a multi-range trace: its full scale in g.
 RANGE_COLUMN = re.compile(r"accel_(\d+(?:\.\d+)?)g_mps2")
 
@@ -42,7 +46,8 @@ def write_trace_csv(dest: str | Path | IO[str], t_s: NDArray[np.float64],
 
 
 def read_trace_csv(src: str | Path | IO[str]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Read (t_s, accel_mps2). Raises TraceError with one line naming the problem."""
+    """Read (t_s, accel_mps2), from an ``accel_mps2`` column or an ``accel_g`` one (converted). Raises
+    TraceError with one line naming the problem."""
     if isinstance(src, (str, Path)):
         try:
             with open(src, newline="") as f:
@@ -56,9 +61,11 @@ def read_trace_csv(src: str | Path | IO[str]) -> tuple[NDArray[np.float64], NDAr
     if header is None:
         raise TraceError("empty file: expected the header 'time_s,accel_mps2'")
     names = [h.strip() for h in header]
-    if "time_s" not in names or "accel_mps2" not in names:
-        raise TraceError(f"no header: expected columns 'time_s,accel_mps2', got {','.join(names)!r}")
-    it, ia = names.index("time_s"), names.index("accel_mps2")
+    accel = next((c for c in (HEADER[1], G_COLUMN) if c in names), None)
+    if "time_s" not in names or accel is None:
+        raise TraceError(f"no header: expected columns 'time_s,accel_mps2' (or 'time_s,accel_g'), "
+                         f"got {','.join(names)!r}")
+    it, ia = names.index("time_s"), names.index(accel)
     t: list[float] = []
     a: list[float] = []
     for n, row in enumerate(rows, start=2):
@@ -78,7 +85,8 @@ def read_trace_csv(src: str | Path | IO[str]) -> tuple[NDArray[np.float64], NDAr
     bad = np.flatnonzero(np.diff(ta) <= 0)
     if bad.size:
         raise TraceError(f"line {int(bad[0]) + 3}: time not increasing ({ta[bad[0]]} -> {ta[bad[0] + 1]})")
-    return ta, np.asarray(a)
+    aa = np.asarray(a)
+    return ta, aa * G0_MPS2 if accel == G_COLUMN else aa
 
 
 def write_ranges_csv(dest: str | Path | IO[str], t_s: NDArray[np.float64],

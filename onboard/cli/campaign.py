@@ -8,6 +8,7 @@ file that cannot be read is one error line (naming it) and the others go on; the
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -25,6 +26,7 @@ from onboard.analysis.pipeline import AnalysisConfig, analyze_impact
 from onboard.analysis.tilt import TILT_LIMIT_DEG
 from onboard.cli.campaign_output import field_lines, impact_json, write_table
 from onboard.detect import DetectorConfig, detect_impacts
+from onboard.detect_diagnosis import g_units_note, why_no_impact
 from onboard.errors import SoilprobeError, TraceError
 from onboard.formats import FORMATS, format_of, known_extensions, load_trace
 from onboard.formats.calibration import Calibration, load_calibration
@@ -42,6 +44,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--axis", choices=AXES, default="axial",
                    help="what the analysis reads of a log with tilt channels: the axial accelerometers "
                         "(default) or the 3-axis resultant")
+    p.add_argument("--invert-axis", action="store_true",
+                   help="negate the axial specific force: for an accelerometer mounted to read "
+                        "deceleration, and rest, as negative")
     p.add_argument("--medium", choices=("water", "air"), default=None,
                    help="what the probe fell through (default: from the trace's descent); water "
                         "adds buoyancy, drag, added mass and the effective overburden to the model")
@@ -81,6 +86,7 @@ class Task:
     config: AnalysisConfig
     detector: DetectorConfig
     settings: FieldSettings
+    invert_axis: bool = False
 
 
 @dataclass(slots=True)
@@ -89,6 +95,7 @@ class FileResult:
     impacts: list[dict[str, Any]] = field(default_factory=list)  # report dict + extras
     error: str | None = None
     notes: list[str] = field(default_factory=list)
+    no_impact: str | None = None  # where the file gave no impact: the likeliest cause
 
 
 def collect_files(paths: Sequence[str], fmt: str | None) -> list[Path]:
@@ -138,7 +145,8 @@ def plan(args: argparse.Namespace, config: AnalysisConfig, detector: DetectorCon
     settings = FieldSettings(args.medium, RateModel(RateLaw(args.rate_law), args.rate_k, args.v_ref),
                              args.n_kt, uw, args.profile_step, args.buoyancy_share, args.tilt_limit,
                              args.white_ch, args.white_dr, rho_w_kgm3=args.rho_w)
-    return [Task(str(f), args.format, cal, args.axis, config, detector, settings) for f in files]
+    return [Task(str(f), args.format, cal, args.axis, config, detector, settings, args.invert_axis)
+            for f in files]
 
 
 def analyze_file(task: Task) -> FileResult:
@@ -147,23 +155,31 @@ def analyze_file(task: Task) -> FileResult:
     try:
         fmt = format_of(task.path, task.fmt)
         tr = load_trace(task.path, fmt, task.calibration, axis=task.axis)
+        if task.invert_axis:
+            tr = dataclasses.replace(tr, accel_mps2=-tr.accel_mps2, axial_mps2=-tr.axial_mps2,
+                                     info={**tr.info, "axis_inverted": True})
     except SoilprobeError as e:  # TraceError and its kinds above all: one line naming the file
         text = str(e)
         res.error = text if text.startswith(task.path) else f"{task.path}: {text}"
         return res
-    res.notes = list(tr.info.get("notes", []))
+    units = g_units_note(tr.t_s, tr.accel_mps2, task.config.gravity_mps2)
+    res.notes = list(tr.info.get("notes", [])) + ([units] if units else [])
     cfg, g = task.config, task.config.gravity_mps2
     channels = Channels(tr.t_s, tr.axial_mps2, tr.lateral_mps2, tr.pore_kpa) if fmt != "csv" else None
     log = {k: v for k, v in tr.info.items() if k != "notes"}
+    knocks = 0
     for imp in detect_impacts(tr.t_s, tr.accel_mps2, task.detector):
         result = analyze_impact(imp, cfg)
         if Flag.NOT_AN_IMPACT.value in result.report.flags:  # a knock on deck: no soil report
+            knocks += 1
             continue
         extras = impact_extras(imp, result, cfg.probe, g, task.settings, channels)
         notes = res.notes + extras.pop("notes")
         report = with_field_outputs(result.report, extras)
         res.impacts.append({"report": report.to_dict(), "source_file": task.path, "log": log,
                             **extras, "notes": notes})
+    if not res.impacts:
+        res.no_impact = why_no_impact(tr.t_s, tr.accel_mps2, task.detector, knocks)
     return res
 
 
@@ -238,6 +254,9 @@ def execute(tasks: Sequence[Task], args: argparse.Namespace,
         print(f"table: {args.table} and {lines} ({len(impacts)} impacts)", file=sys.stderr)
     if args.json:
         print(json.dumps({"impacts": [impact_json(i) for i in impacts]}, indent=1))
+        for r in results:  # the JSON holds impacts only: why a file gave none goes to stderr
+            if not r.error and not r.impacts:
+                print(f"note: {r.source}: no impact found: {r.no_impact}", file=sys.stderr)
     else:
         many = len(tasks) > 1
         blocks = []
@@ -246,7 +265,7 @@ def execute(tasks: Sequence[Task], args: argparse.Namespace,
                 continue
             head = f"== {r.source} ==\n" if many else ""
             if not r.impacts:
-                blocks.append(f"{head}no impact found")
+                blocks.append(f"{head}no impact found: {r.no_impact}")
                 continue
             body = "\n\n".join(_text(i, format_report) for i in r.impacts)
             blocks.append(head + body)
