@@ -18,6 +18,7 @@ from onboard.analysis.pipeline import analyze_trace
 from onboard.analysis.uncertainty import ConstantsUncertainty
 from onboard.configfiles import load_probe_file
 from onboard.errors import ConfigError
+from onboard.report import SoilReport
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -28,39 +29,50 @@ def _group_delay_s(sensor: dict[str, float]) -> float:
 
 
 def test_a_stated_delay_puts_the_contact_on_the_probes_clock() -> None:
-    """Measured on the first 40 main drops: the contact's median error 0.63 samples (the filter's
-    delay) unstated, 0.09 stated; the largest 1.23 and 0.74; every interval holds the truth."""
-    unknown, stated = [], []
+    """Measured on the first 40 main drops, the contact's error in samples, median |e| / largest:
+    the true delay stated 0.09 / 0.74; unstated (half a sample assumed) 0.14 / 0.73; a delay of 0
+    stated (a sensor with no filter: the sensor's clock) 0.63 / 1.23, the filter's own delay. The
+    intervals hold every truth, stated or not."""
+    unknown, stated, zero = [], [], []
     for drop in main_ids()[:40]:
         t, a, cfg, truth = load_drop(drop)
         dt = 1.0 / truth["sensor"]["fs_hz"]
         told = dataclasses.replace(cfg, uncertainty=ConstantsUncertainty(
             sensor_delay_s=_group_delay_s(truth["sensor"])))
-        for c, errs in ((cfg, unknown), (told, stated)):
+        none = dataclasses.replace(cfg, uncertainty=ConstantsUncertainty(sensor_delay_s=0.0))
+        for c, errs in ((cfg, unknown), (told, stated), (none, zero)):
             (res,) = analyze_trace(t, a, c)
             rep = res.report
             errs.append((rep.t_contact_s - truth["t_contact_s"]) / dt)
-            lo, hi = rep.intervals["t_contact_s"]
-            assert lo <= truth["t_contact_s"] <= hi, (drop, c.uncertainty.sensor_delay_s)
-    assert np.median(np.abs(unknown)) > 0.4
-    assert np.median(np.abs(stated)) < 0.2
-    assert np.max(np.abs(stated)) < 1.0
+            if c is not none:
+                lo, hi = rep.intervals["t_contact_s"]
+                assert lo <= truth["t_contact_s"] <= hi, (drop, c.uncertainty.sensor_delay_s)
+    assert np.median(np.abs(zero)) > 0.4 and np.median(zero) > 0.4  # late by the filter's delay
+    assert np.median(np.abs(stated)) < 0.15
+    assert np.median(np.abs(unknown)) < 0.25
+    assert np.max(np.abs(stated)) < 1.0 and np.max(np.abs(unknown)) < 1.0
 
 
 def test_the_stated_delay_moves_only_the_contact() -> None:
-    t, a, cfg, _ = load_drop(main_ids()[0])
-    (plain,) = analyze_trace(t, a, cfg)
-    (told,) = analyze_trace(t, a, dataclasses.replace(
-        cfg, uncertainty=ConstantsUncertainty(sensor_delay_s=1e-4)))
-    p, q = plain.report, told.report
-    assert q.t_contact_s == pytest.approx(p.t_contact_s - 1e-4, abs=1e-12)
-    assert (q.impact_velocity_mps, q.penetration_depth_m, q.rho_f_kgm3, q.duration_s) == \
-        (p.impact_velocity_mps, p.penetration_depth_m, p.rho_f_kgm3, p.duration_s)
-    lo, hi = q.intervals["t_contact_s"]
-    plo, phi = p.intervals["t_contact_s"]
-    # unstated, the interval reaches one sample earlier for the unknown delay; stated, it moves
-    # whole, without that allowance
-    assert hi == pytest.approx(phi - 1e-4, abs=1e-12) and lo > plo - 1e-4 + 1e-12
+    t, a, cfg, truth = load_drop(main_ids()[0])
+    dt = 1.0 / truth["sensor"]["fs_hz"]
+
+    def report(delay_s: float | None) -> SoilReport:
+        (res,) = analyze_trace(t, a, dataclasses.replace(
+            cfg, uncertainty=ConstantsUncertainty(sensor_delay_s=delay_s)))
+        return res.report
+
+    zero, told, plain = report(0.0), report(1e-4), report(None)
+    assert told.t_contact_s == pytest.approx(zero.t_contact_s - 1e-4, abs=1e-12)
+    assert plain.t_contact_s == pytest.approx(zero.t_contact_s - 0.5 * dt, abs=1e-12)
+    for r in (told, plain):
+        assert (r.impact_velocity_mps, r.penetration_depth_m, r.rho_f_kgm3, r.duration_s) == \
+            (zero.impact_velocity_mps, zero.penetration_depth_m, zero.rho_f_kgm3, zero.duration_s)
+    zlo, zhi = zero.intervals["t_contact_s"]
+    # stated, the interval moves whole; unstated, its lower end reaches one sample earlier for the
+    # unknown delay and its upper end stays (no delay at all)
+    assert told.intervals["t_contact_s"] == pytest.approx([zlo - 1e-4, zhi - 1e-4], abs=1e-12)
+    assert plain.intervals["t_contact_s"] == pytest.approx([zlo - dt, zhi], abs=1e-12)
 
 
 def test_a_bad_delay_is_refused_in_one_line(tmp_path: Path) -> None:

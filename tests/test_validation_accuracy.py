@@ -52,7 +52,7 @@ def test_main_set_meets_the_targets() -> None:
     assert s["sigma_c_rel"] <= _limit(0.10, 0.018)
     assert s["phi_abs_deg"] <= _limit(2.0, 0.36)
     assert s["grain_rel"] <= _limit(0.15, 0.031)
-    # measured 1.000 (ten fresh draws: 97.5-100 %, 99.0 % of the 1320 drops of all eleven)
+    # measured 1.000 (ten fresh draws: 97.5-100 %, 99.3 % of the 1320 drops of all eleven)
     assert s["contact_within_tol"] >= 0.975
     # the contact's own 90 % interval (the fit's sd, the constants' refits, the unknown filter's
     # delay): measured 99.2 % of the truths, median width 1.15 tolerances (ten fresh draws:
@@ -71,7 +71,7 @@ def test_constants_off_by_their_uncertainty() -> None:
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
     # measured: class 97.5 %, v 0.68 %, z 0.67 %, rho_f 8.3 %, sigma_c 7.5 %, phi 3.6 deg,
-    # contact 97.5 %, pooled coverage 90.1 % (ten fresh draws: 84.2-92.7 %)
+    # contact 98.3 %, pooled coverage 90.5 % (ten fresh draws: 84.1-92.3 %)
     assert s["v_rel"] <= 0.01 and s["depth_rel"] <= 0.01
     assert s["rho_f_rel_unknown"] <= 0.20
     assert s["sigma_c_rel"] <= _limit(0.20, 0.078)
@@ -95,7 +95,7 @@ def test_the_sensor_envelope_edges() -> None:
     for r in results:
         rep = r.get("unknown") or {}
         assert "no_rest" not in rep.get("flags", []) and rep.get("impact_velocity_mps"), r["id"]
-    # measured: contact 100 %, v 1.48 %, z 1.26 %, v's 90 % interval holds 73 % of the truths
+    # measured: contact 97.9 %, v 1.48 %, z 1.25 %, v's 90 % interval holds 73 % of the truths
     assert s["contact_within_tol"] >= 0.95
     assert s["contact_interval_coverage"] >= 0.85  # measured 93.8 %
     assert s["v_rel"] <= 0.018 and s["depth_rel"] <= 0.016

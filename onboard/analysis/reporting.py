@@ -60,22 +60,29 @@ def without_soil(report: SoilReport) -> SoilReport:
 
 #: The anti-alias filter's delay, where the probe file does not state it, at most this many sample
 #: intervals: a Butterworth of order 1 or 2 with its corner at 0.15-0.4 of the rate delays the
-#: reading 0.4-1.1 samples (1/(2 pi fc) and sqrt(2)/(2 pi fc)); the contact found on the sensor's
-#: clock is late by as much, so its interval reaches that much earlier.
+#: reading 0.53-1.13 samples (1/(2 pi fc) and sqrt(2)/(2 pi fc)); the contact found on the sensor's
+#: clock is late by as much, so its interval reaches that much earlier ...
 FILTER_DELAY_SAMPLES = 1.0
+#: ... and the contact itself is taken this many samples earlier: every sampled accelerometer has
+#: some such filter, and half a sample is under the least of those delays. Over the eleven main
+#: sets (1320 drops) the contacts out of tolerance went 13 -> 9 (perturbed 27 -> 19), as many as
+#: with each drop's true delay stated; 0 would assume a sensor with no filter at all.
+ASSUMED_DELAY_SAMPLES = 0.5
 
 
 def on_motion_clock(report: SoilReport, delay_s: float | None, dt_s: float) -> SoilReport:
     """The contact time and its interval on the probe's clock (s), where the sensor chain delays
     the reading: by ``delay_s`` where the probe file states it, taken off both (the speed, depth
-    and duration do not move: the whole reading lags alike); unknown (None), the interval's lower
-    end reaches FILTER_DELAY_SAMPLES sample intervals ``dt_s`` earlier."""
+    and duration do not move: the whole reading lags alike); unknown (None), the contact is taken
+    ASSUMED_DELAY_SAMPLES sample intervals ``dt_s`` earlier and its interval's lower end reaches
+    FILTER_DELAY_SAMPLES earlier (its upper end stays: no delay at all)."""
     iv = dict(report.intervals)
     if delay_s is None:
         if "t_contact_s" in iv:
             lo, hi = iv["t_contact_s"]
             iv["t_contact_s"] = [lo - FILTER_DELAY_SAMPLES * dt_s, hi]
-        return dataclasses.replace(report, intervals=iv)
+        return dataclasses.replace(report, intervals=iv,
+                                   t_contact_s=report.t_contact_s - ASSUMED_DELAY_SAMPLES * dt_s)
     if "t_contact_s" in iv:
         lo, hi = iv["t_contact_s"]
         iv["t_contact_s"] = [lo - delay_s, hi - delay_s]
