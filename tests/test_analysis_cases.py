@@ -122,3 +122,17 @@ def test_a_grain_met_as_the_cone_enters_stays_out_of_the_matrix_fit(name: str) -
     # measured: 0.04 ms late on both (about the anti-alias filter's delay)
     assert abs(rep.t_contact_s - truth["t_contact_s"]) <= 0.5 * tol
     assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.01)
+
+
+def test_grains_close_by_chance_in_a_clay_make_no_gravel() -> None:
+    # two 28 mm grains 0.1 m apart in a 60 kPa clay: their spacing over their impulse diameter
+    # (1.4) said grain-supported, so the matrix was fitted with a gravel's frictional law (phi at
+    # its 50 deg bound, RMS 17.8 g against the cohesive law's 0.04 g), the contact 11 samples
+    # early and no flag; a matrix no frictional law can follow is a clay's
+    rep, truth = _report("777001-048")
+    assert truth["soil_class"] == "mixed" and truth["matrix_class"] == "cohesive"
+    assert rep.soil_class == "mixed"
+    # measured: sigma_c 60.7 kPa (truth 60.6), RMS 0.038 g, the contact 0.008 ms late
+    assert rep.sigma_c_pa == pytest.approx(truth["sigma_c_pa"], rel=0.05)
+    assert rep.fit_rms_g is not None and rep.fit_rms_g < 0.1
+    assert abs(rep.t_contact_s - truth["t_contact_s"]) <= max(1e-4, 2.0 / truth["sensor"]["fs_hz"])

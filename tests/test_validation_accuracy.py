@@ -52,7 +52,7 @@ def test_main_set_meets_the_targets() -> None:
     assert s["sigma_c_rel"] <= _limit(0.10, 0.018)
     assert s["phi_abs_deg"] <= _limit(2.0, 0.36)
     assert s["grain_rel"] <= _limit(0.15, 0.031)
-    # measured 1.000 (ten fresh draws: 97.5-100 %, 99.3 % of the 1320 drops of all eleven)
+    # measured 1.000 (ten fresh draws: 98.3-100 %, 99.5 % of the 1320 drops of all eleven)
     assert s["contact_within_tol"] >= 0.975
     # the contact's own 90 % interval (the fit's sd, the constants' refits, the unknown filter's
     # delay): measured 99.2 % of the truths, median width 1.15 tolerances (ten fresh draws:

@@ -64,6 +64,20 @@ def _sigmoid(x: float) -> float:
 SPACING_RATIO_SPLIT = 2.0
 
 
+#: A matrix whose frictional fit leaves this many times the cohesive fit's RMS is a clay's (its
+#: plateau no strength growing with depth can follow), whatever the grains' spacing says. Over the
+#: eleven main sets (1320 drops) the ratio between the grains was 0.04-1.9 in every gravel and
+#: mixed soil on sand, 7.9-445 in every mixed soil on clay.
+CLAY_MATRIX_RMS_RATIO = 4.0
+
+
+def _clay_matrix(fr: InversionResult, co: InversionResult, min_sigma_c_pa: float) -> bool:
+    """Does the matrix fit say clay beyond doubt: the frictional law's RMS over
+    CLAY_MATRIX_RMS_RATIO times the cohesive law's, with a clay's strength?"""
+    return (fr.success and co.success and co.sigma_c_pa >= min_sigma_c_pa
+            and fr.rms_mps2 > CLAY_MATRIX_RMS_RATIO * co.rms_mps2)
+
+
 def classify(fits: dict[StrengthLaw, InversionResult], spikes: Spikes,
              cohesive_share: float, spacing_ratio: float | None = None,
              min_sigma_c_pa: float = SIGMA_C_SOIL_MIN_PA) -> Classification:
@@ -92,8 +106,11 @@ def classify(fits: dict[StrengthLaw, InversionResult], spikes: Spikes,
             # cohesion and friction both (sandy clay, clayey sand): both are fitted
             p_mixed = _sigmoid(3.0 * math.log(spacing_ratio / SPACING_RATIO_SPLIT))
             cls = SoilClass.MIXED if p_mixed > 0.5 else SoilClass.GRAVEL
-            law = StrengthLaw.COHESIVE_FRICTIONAL if cls is SoilClass.MIXED else StrengthLaw.FRICTIONAL
             conf = p_grain * max(p_mixed, 1 - p_mixed)
+            if cls is SoilClass.GRAVEL and _clay_matrix(fr, co, min_sigma_c_pa):
+                # grains close together by chance in a clay: a gravel's matrix is no clay
+                cls, conf = SoilClass.MIXED, p_grain * max(p_coh, 0.5)
+            law = StrengthLaw.COHESIVE_FRICTIONAL if cls is SoilClass.MIXED else StrengthLaw.FRICTIONAL
         else:
             cls = SoilClass.MIXED if p_coh > 0.5 else SoilClass.GRAVEL
             law = StrengthLaw.COHESIVE_FRICTIONAL if cls is SoilClass.MIXED else StrengthLaw.FRICTIONAL
