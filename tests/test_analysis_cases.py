@@ -5,6 +5,7 @@ no clay has."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 from typing import Any
@@ -136,3 +137,18 @@ def test_grains_close_by_chance_in_a_clay_make_no_gravel() -> None:
     assert rep.sigma_c_pa == pytest.approx(truth["sigma_c_pa"], rel=0.05)
     assert rep.fit_rms_g is not None and rep.fit_rms_g < 0.1
     assert abs(rep.t_contact_s - truth["t_contact_s"]) <= max(1e-4, 2.0 / truth["sensor"]["fs_hz"])
+
+
+def test_a_grainy_fit_that_explains_nothing_is_flagged(monkeypatch: pytest.MonkeyPatch) -> None:
+    # the same drop with its matrix forced to a gravel's frictional law, as before the clay-matrix
+    # rule: the fit leaves most of the deceleration (RMS 17.8 g of a 31 g peak), and says so
+    import onboard.analysis.pipeline as pipeline
+
+    def as_gravel(*args: Any, **kw: Any) -> Any:
+        c = classify(*args, **kw)
+        return dataclasses.replace(c, soil_class=SoilClass.GRAVEL, law=StrengthLaw.FRICTIONAL)
+
+    monkeypatch.setattr(pipeline, "classify", as_gravel)
+    rep, _ = _report("777001-048")
+    assert rep.soil_class == "gravel" and rep.fit_rms_g is not None and rep.fit_rms_g > 10.0
+    assert "fit_poor" in rep.flags

@@ -28,8 +28,13 @@ from onboard.units import G0_MPS2
 FloatArray = NDArray[np.float64]
 
 
-#: Fit RMS above this share of the mean deceleration marks the fit poor (spiky soils excepted).
+#: Fit RMS above this share of the mean deceleration marks the fit poor ...
 FIT_POOR_SHARE = 0.08
+#: ... and above this share of the peak in a gravel or a mixed soil, whose fit points between the
+#: grains still hold the pulses too weak to be found: over the eleven main sets their RMS stayed
+#: under 0.09 of the peak; a matrix fitted with the wrong law (a clay's plateau with a gravel's
+#: frictional law: validation/cases/777001-048 before the clay-matrix rule) leaves 0.57 of it.
+GRAINY_FIT_POOR_SHARE = 0.25
 LOW_CONFIDENCE = 0.6
 
 
@@ -132,7 +137,10 @@ def build_report(impact: Impact, m: MeasuredImpact, fit: InversionResult, cls: C
             spikes: Spikes, flags: set[Flag], soil_a: FloatArray, cfg: AnalysisConfig) -> SoilReport:
     grainy = cls.soil_class in (SoilClass.GRAVEL, SoilClass.MIXED)
     mean_decel = float(np.mean(np.abs(soil_a))) if soil_a.size else 0.0
-    if not fit.success or (not grainy and fit.rms_mps2 > FIT_POOR_SHARE * mean_decel):
+    # a grainy trace's mean holds its pulses (a few spikes to 100 g over a 10 g matrix): its peak
+    # is the scale there
+    poor = GRAINY_FIT_POOR_SHARE * m.peak_decel_g * G0_MPS2 if grainy else FIT_POOR_SHARE * mean_decel
+    if not fit.success or fit.rms_mps2 > poor:
         flags.add(Flag.FIT_POOR)
     if cls.confidence < LOW_CONFIDENCE:
         flags.add(Flag.LOW_CONFIDENCE_CLASS)
