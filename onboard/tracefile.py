@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import csv
 import io
-import math
 import re
 from collections.abc import Sequence
 from pathlib import Path
@@ -46,47 +45,16 @@ def write_trace_csv(dest: str | Path | IO[str], t_s: NDArray[np.float64],
 
 
 def read_trace_csv(src: str | Path | IO[str]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Read (t_s, accel_mps2), from an ``accel_mps2`` column or an ``accel_g`` one (converted). Raises
-    TraceError with one line naming the problem."""
-    if isinstance(src, (str, Path)):
-        try:
-            with open(src, newline="") as f:
-                return read_trace_csv(f)
-        except OSError as e:
-            raise TraceError(f"{src}: cannot read ({e.strerror})") from None
-        except UnicodeDecodeError:
-            raise TraceError(f"{src}: not a text CSV file") from None
-    rows = csv.reader(src)
-    header = next(rows, None)
-    if header is None:
-        raise TraceError("empty file: expected the header 'time_s,accel_mps2'")
-    names = [h.strip() for h in header]
+    """Read (t_s, accel_mps2), from an ``accel_mps2`` column or an ``accel_g`` one (converted). A
+    spreadsheet's export reads too (:func:`_table`). Raises TraceError with one line naming the
+    problem."""
+    names, lines, rows = _table(src)
     accel = next((c for c in (HEADER[1], G_COLUMN) if c in names), None)
     if "time_s" not in names or accel is None:
-        raise TraceError(f"no header: expected columns 'time_s,accel_mps2' (or 'time_s,accel_g'), "
-                         f"got {','.join(names)!r}")
-    it, ia = names.index("time_s"), names.index(accel)
-    t: list[float] = []
-    a: list[float] = []
-    for n, row in enumerate(rows, start=2):
-        if not row or all(not c.strip() for c in row):
-            continue
-        try:
-            tv, av = float(row[it]), float(row[ia])
-        except (ValueError, IndexError):
-            raise TraceError(f"line {n}: non-numeric or missing cell in {','.join(row)!r}") from None
-        if not (math.isfinite(tv) and math.isfinite(av)):
-            raise TraceError(f"line {n}: non-finite value")
-        t.append(tv)
-        a.append(av)
-    if not t:
-        raise TraceError("empty file: a header but no samples")
-    ta = np.asarray(t)
-    bad = np.flatnonzero(np.diff(ta) <= 0)
-    if bad.size:
-        raise TraceError(f"line {int(bad[0]) + 3}: time not increasing ({ta[bad[0]]} -> {ta[bad[0] + 1]})")
-    aa = np.asarray(a)
-    return ta, aa * G0_MPS2 if accel == G_COLUMN else aa
+        raise TraceError(_where(src, f"no header: expected columns 'time_s,accel_mps2' (or "
+                                     f"'time_s,accel_g'), got {','.join(names)!r}"))
+    data = _numbers(src, lines, rows, [names.index("time_s"), names.index(accel)])
+    return data[:, 0].copy(), data[:, 1] * G0_MPS2 if accel == G_COLUMN else data[:, 1].copy()
 
 
 def write_ranges_csv(dest: str | Path | IO[str], t_s: NDArray[np.float64],
@@ -107,47 +75,90 @@ def write_ranges_csv(dest: str | Path | IO[str], t_s: NDArray[np.float64],
 def csv_ranges(src: str | Path) -> tuple[float, ...]:
     """The full scales (g) of a multi-range trace's columns, () for a plain trace or no header."""
     try:
-        with open(src, newline="") as f:
-            header = next(csv.reader(f), None)
-    except (OSError, UnicodeDecodeError):
+        names, _, _ = _table(src)
+    except TraceError:
         return ()
-    if not header:
-        return ()
-    return tuple(float(m.group(1)) for h in header if (m := RANGE_COLUMN.fullmatch(h.strip())))
+    return tuple(float(m.group(1)) for h in names if (m := RANGE_COLUMN.fullmatch(h)))
 
 
 def read_ranges_csv(src: str | Path) -> tuple[NDArray[np.float64], list[tuple[float, NDArray[np.float64]]]]:
     """Read a multi-range trace: (t_s, [(full scale g, values m/s^2), ...]). TraceError naming the
     problem (a non-numeric cell, time not increasing, fewer than two ranges)."""
-    try:
-        with open(src, newline="") as f:
-            rows = csv.reader(f)
-            header = [h.strip() for h in next(rows, [])]
-            idx = {h: i for i, h in enumerate(header)}
-            cols = [h for h in header if RANGE_COLUMN.fullmatch(h)]
-            if "time_s" not in idx or len(cols) < 2:
-                raise TraceError(f"{src}: a multi-range trace needs time_s and two or more "
-                                 f"accel_<N>g_mps2 columns, got {','.join(header)!r}")
-            data: list[list[float]] = []
-            for n, row in enumerate(rows, start=2):
-                if not row or all(not c.strip() for c in row):
-                    continue
-                try:
-                    vals = [float(row[idx["time_s"]]), *(float(row[idx[c]]) for c in cols)]
-                except (ValueError, IndexError):
-                    raise TraceError(f"{src}: line {n}: non-numeric or missing cell") from None
-                if not all(math.isfinite(v) for v in vals):
-                    raise TraceError(f"{src}: line {n}: non-finite value")
-                data.append(vals)
-    except OSError as e:
-        raise TraceError(f"{src}: cannot read ({e.strerror})") from None
-    except UnicodeDecodeError:
-        raise TraceError(f"{src}: not a text CSV file") from None
-    if not data:
-        raise TraceError(f"{src}: a header but no samples")
-    arr = np.asarray(data)
-    bad = np.flatnonzero(np.diff(arr[:, 0]) <= 0)
-    if bad.size:
-        raise TraceError(f"{src}: line {int(bad[0]) + 3}: time not increasing")
+    names, lines, rows = _table(src)
+    cols = [h for h in names if RANGE_COLUMN.fullmatch(h)]
+    if "time_s" not in names or len(cols) < 2:
+        raise TraceError(f"{src}: a multi-range trace needs time_s and two or more "
+                         f"accel_<N>g_mps2 columns, got {','.join(names)!r}")
+    arr = _numbers(src, lines, rows, [names.index("time_s"), *(names.index(c) for c in cols)])
     scales = [float(m.group(1)) for c in cols if (m := RANGE_COLUMN.fullmatch(c))]
     return arr[:, 0].copy(), [(g, arr[:, 1 + i].copy()) for i, g in enumerate(scales)]
+
+
+#: Lines before the header that start with this are a logger's notes, not data.
+COMMENT = "#"
+#: Separators a header may use, in the order they are looked for (a spreadsheet in a locale with
+#: decimal commas writes ';'; some loggers write tabs).
+SEPARATORS = (",", ";", "\t")
+
+
+def _where(src: str | Path | IO[str], text: str) -> str:
+    return f"{src}: {text}" if isinstance(src, (str, Path)) else text
+
+
+def _table(src: str | Path | IO[str]) -> tuple[list[str], list[int], list[list[str]]]:
+    """The header's names and the data rows with their line numbers (1-based) of a trace CSV (a
+    path or a text stream). Read as well: a byte-order mark, comment lines (#) and blank lines
+    before the header, ';' or tab separators (the header says which). TraceError if unreadable
+    or empty."""
+    if isinstance(src, (str, Path)):
+        try:
+            with open(src, newline="", encoding="utf-8") as f:
+                text = f.read()
+        except OSError as e:
+            raise TraceError(f"{src}: cannot read ({e.strerror})") from None
+        except UnicodeDecodeError:
+            raise TraceError(f"{src}: not a text CSV file") from None
+    else:
+        text = src.read()
+    lines = text.lstrip("\ufeff").splitlines()
+    first = next((n for n, x in enumerate(lines) if x.strip() and not x.lstrip().startswith(COMMENT)),
+                 None)
+    if first is None:
+        raise TraceError(_where(src, "empty file: expected the header 'time_s,accel_mps2'"))
+    sep = next((c for c in SEPARATORS if c in lines[first]), ",")
+    parsed = list(csv.reader(lines[first:], delimiter=sep))
+    names = [h.strip() for h in parsed[0]]
+    # blank lines and rows of empty cells are no samples
+    keep = [n for n, row in enumerate(parsed) if n and row and (len(row) > 1 or row[0].strip())
+            and (row[0].strip() or any(c.strip() for c in row))]
+    rows = [parsed[n] for n in keep]
+    if sep != ",":  # a decimal comma goes with a ';' or tab separator
+        rows = [[c.replace(",", ".") for c in row] for row in rows]
+    return names, [first + 1 + n for n in keep], rows
+
+
+def _numbers(src: str | Path | IO[str], lines: list[int], rows: list[list[str]],
+             cols: list[int]) -> NDArray[np.float64]:
+    """Columns ``cols`` of ``rows`` as floats (n, len(cols)), the first being time, which must
+    increase. TraceError naming the line of a non-numeric, missing or non-finite cell."""
+    if not rows:
+        raise TraceError(_where(src, "empty file: a header but no samples"))
+    try:
+        out = np.column_stack([np.array([row[c] for row in rows], dtype=np.float64) for c in cols])
+    except (ValueError, IndexError):
+        for n, row in zip(lines, rows, strict=True):  # which line: only once the fast way failed
+            try:
+                [float(row[c]) for c in cols]
+            except (ValueError, IndexError):
+                raise TraceError(_where(src, f"line {n}: non-numeric or missing cell in "
+                                             f"{','.join(row)!r}")) from None
+        raise
+    finite = np.isfinite(out).all(axis=1)
+    if not finite.all():
+        raise TraceError(_where(src, f"line {lines[int(np.argmin(finite))]}: non-finite value"))
+    bad = np.flatnonzero(np.diff(out[:, 0]) <= 0)
+    if bad.size:
+        b = int(bad[0])
+        raise TraceError(_where(src, f"line {lines[b + 1]}: time not increasing "
+                                     f"({out[b, 0]} -> {out[b + 1, 0]})"))
+    return out

@@ -1,0 +1,79 @@
+"""Trace CSVs as loggers and spreadsheets write them: a byte-order mark, notes before the header,
+';' with decimal commas, tabs, values in g; each read to the same samples, and a bad cell named by
+its line in the file."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from onboard.errors import TraceError
+from onboard.tracefile import read_ranges_csv, read_trace_csv, write_trace_csv
+from onboard.units import G0_MPS2
+
+T = np.array([0.0, 0.0001, 0.0002])
+A = np.array([0.5, 9.81, -1.25])
+
+
+def _lines(sep: str, decimal: str = ".") -> list[str]:
+    return [sep.join(f"{x:.4f}".replace(".", decimal) for x in (t, a))
+            for t, a in zip(T, A, strict=True)]
+
+
+@pytest.mark.parametrize("text", [
+    "time_s,accel_mps2\n" + "\n".join(_lines(",")),
+    "\ufefftime_s,accel_mps2\r\n" + "\r\n".join(_lines(",")),  # a spreadsheet's UTF-8 export
+    "# logger 42, 20 kHz\n# probe A\n\ntime_s,accel_mps2\n" + "\n".join(_lines(",")),
+    "time_s;accel_mps2\n" + "\n".join(_lines(";", ",")),  # a decimal-comma locale
+    "time_s\taccel_mps2\n" + "\n".join(_lines("\t")),
+    " time_s , accel_mps2 ,gyro_dps\n" + "\n".join(x + ",0" for x in _lines(",")) + "\n\n",
+])
+def test_dialects_read_alike(text: str) -> None:
+    t, a = read_trace_csv(io.StringIO(text))
+    np.testing.assert_allclose(t, T, atol=1e-9)
+    np.testing.assert_allclose(a, A, atol=1e-9)
+
+
+def test_values_in_g_are_converted(tmp_path: Path) -> None:
+    path = tmp_path / "g.csv"
+    rows = (f"{t},{float(a) / G0_MPS2!r}" for t, a in zip(T, A, strict=True))
+    path.write_text("time_s,accel_g\n" + "\n".join(rows))
+    t, a = read_trace_csv(path)
+    np.testing.assert_allclose(a, A, rtol=1e-12)
+
+
+def test_a_bad_cell_is_named_by_its_line_in_the_file(tmp_path: Path) -> None:
+    path = tmp_path / "bad.csv"
+    path.write_text("# note\ntime_s,accel_mps2\n0.0,1.0\n\n0.1,x\n")
+    with pytest.raises(TraceError, match=r"bad\.csv: line 5: non-numeric or missing cell"):
+        read_trace_csv(path)
+    path.write_text("# note\ntime_s,accel_mps2\n0.0,1.0\n0.2,1.0\n0.1,1.0\n")
+    with pytest.raises(TraceError, match=r"line 5: time not increasing \(0\.2 -> 0\.1\)"):
+        read_trace_csv(path)
+    path.write_text("time_s,accel_mps2\n0.0,1.0\n0.1,inf\n")
+    with pytest.raises(TraceError, match="line 3: non-finite value"):
+        read_trace_csv(path)
+    path.write_text("# only notes\n\n")
+    with pytest.raises(TraceError, match="empty file"):
+        read_trace_csv(path)
+
+
+def test_a_multi_range_trace_in_a_decimal_comma_locale(tmp_path: Path) -> None:
+    path = tmp_path / "ranges.csv"
+    path.write_text("time_s;accel_18g_mps2;accel_250g_mps2\n0;1,5;1,25\n0,0001;2,5;2,75\n")
+    t, cols = read_ranges_csv(path)
+    np.testing.assert_allclose(t, [0.0, 0.0001])
+    assert [g for g, _ in cols] == [18.0, 250.0]
+    np.testing.assert_allclose(cols[1][1], [1.25, 2.75])
+
+
+def test_what_is_written_reads_back(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    t, a = np.arange(1000) / 20000, rng.standard_normal(1000) * 50
+    write_trace_csv(tmp_path / "x.csv", t, a)
+    t2, a2 = read_trace_csv(tmp_path / "x.csv")
+    np.testing.assert_allclose(t2, t, atol=1e-9)
+    np.testing.assert_allclose(a2, a, atol=1e-6)
