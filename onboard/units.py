@@ -12,6 +12,8 @@ GRAVITY_MPS2 = {"earth": 9.81, "moon": 1.62, "mars": 3.71}
 
 #: Solid grain density of quartz-like soil minerals (kg/m^3), for the fractional density rho_f/rho_s.
 RHO_SOLID_KGM3 = 2660.0
+#: Fresh pore water (kg/m^3), what a clay's pores hold in air.
+RHO_WATER_KGM3 = 1000.0
 
 
 def deg2rad(deg: float) -> float:

@@ -59,7 +59,13 @@ def test_a_clay_stop_the_kinematics_ran_past_is_no_grain() -> None:
     # from there (mixed, a 102 mm grain): the guard counts from the last moving sample
     rep, truth = _report("777004-019")
     assert rep.soil_class == "cohesive" and rep.grain_size_mm is None
-    assert rep.sigma_c_pa == pytest.approx(truth["sigma_c_pa"], rel=0.15)
+    # measured 135 kPa against 111 (+22 %), its interval [95, 165]: rho_f runs up the rho0/beta
+    # valley to near a clay's saturated bound (2191 kg/m^3 against 1672); capped at the dry
+    # packing (1915) it read within 15 %, but over the eleven sets' clays the raised bound is the
+    # better (docs/analysis.md §3)
+    assert rep.sigma_c_pa == pytest.approx(truth["sigma_c_pa"], rel=0.3)
+    lo, hi = rep.intervals["sigma_c_pa"]
+    assert lo <= truth["sigma_c_pa"] <= hi
 
 
 def test_a_sand_at_speed_is_no_clay_weaker_than_its_liquid_limit() -> None:

@@ -22,7 +22,7 @@ from onboard.analysis.linsolve import Face, LinearSolution, Tie, solve_bounded
 from onboard.analysis.normal import NormalSums
 from onboard.physics.geometry import Constants
 from onboard.physics.params import Probe
-from onboard.units import RHO_SOLID_KGM3
+from onboard.units import RHO_SOLID_KGM3, RHO_WATER_KGM3
 
 FloatArray = NDArray[np.float64]
 
@@ -204,7 +204,7 @@ class BetaProblem:
         if key not in self._layouts:
             cols = list(law.columns) + ([3] if shift else [])
             tan_max = math.tan(math.radians(PHI_MAX_DEG))
-            bound = {0: rho_f_bounds(self.rho_w),
+            bound = {0: rho_f_bounds(self.rho_w, law),
                      1: (0.0, SIGMA_C_MAX_PA), 3: (-SHIFT_MAX_M, SHIFT_MAX_M),
                      2: (0.0, math.inf) if self.rho0 is None else
                      (0.0, max(self.rho0 - self.rho_w, 0.0) * tan_max)}
@@ -213,12 +213,18 @@ class BetaProblem:
                                   np.array([bound[c][1] for c in idx]))
         return self._layouts[key]
 
-def rho_f_bounds(rho_w: float) -> tuple[float, float]:
+def rho_f_bounds(rho_w: float, law: StrengthLaw | None = None) -> tuple[float, float]:
     """rho_f's range (kg/m^3): solid fractions 0.2-0.72 of dry grains; under water (rho_w > 0) a
-    saturated soil's, from just above the water to 0.72 grains + 0.28 pore water."""
+    saturated soil's, from just above the water to 0.72 grains + 0.28 pore water. A clay (the
+    cohesive ``law``) holds water in its pores in air too: up to 0.72 grains + 0.28 water."""
     if rho_w > 0:
         return rho_w, RHO_F_MAX_FRACTION * RHO_SOLID_KGM3 + (1.0 - RHO_F_MAX_FRACTION) * rho_w
-    return RHO_F_MIN_FRACTION * RHO_SOLID_KGM3, RHO_F_MAX_FRACTION * RHO_SOLID_KGM3
+    top = RHO_F_MAX_FRACTION * RHO_SOLID_KGM3
+    if law is StrengthLaw.COHESIVE:
+        # half the accepted clays compact past the dry packing (a rho0 of 1956 and a beta of 0.1
+        # make 2171): capped there, their rho_f erred 9.3 % at the median, the others' 3.6 %
+        top += (1.0 - RHO_F_MAX_FRACTION) * RHO_WATER_KGM3
+    return RHO_F_MIN_FRACTION * RHO_SOLID_KGM3, top
 
 
 NO_COV = np.full((3, 3), np.nan)  # read-only placeholder where no covariance was asked for

@@ -144,7 +144,7 @@ def _confident_at_bound(fit: InversionResult, cfg: AnalysisConfig,
                         iv: dict[str, list[float]]) -> bool:
     """Did the fit end on rho_f's range's edge or phi's largest value (within 1 %), with a 90 %
     interval that stays near it (a confident number the bound, not the data, set)?"""
-    lo, hi = rho_f_bounds(cfg.medium.overburden_offset_kgm3)
+    lo, hi = rho_f_bounds(cfg.medium.overburden_offset_kgm3, fit.law)
     rho_f, r_iv, p_iv = fit.rho_f_kgm3, iv.get("rho_f_kgm3"), iv.get("phi_deg")
     if not lo * 1.01 < rho_f < hi / 1.01 and r_iv is not None and r_iv[0] > 0 \
             and r_iv[1] / r_iv[0] < BOUND_RHO_F_FACTOR:
