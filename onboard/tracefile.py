@@ -1,5 +1,5 @@
-"""Trace CSV files (``time_s,accel_mps2``, or ``time_s,accel_g`` for values in standard g): the one
-place that reads and writes them.
+"""Trace CSV files (``time_s,accel_mps2``; ``accel_g`` for values in standard g, ``time_ms`` or
+``time_us`` for a logger's clock): the one place that reads and writes them.
 
 A board with several accelerometer ranges writes one column per range instead of ``accel_mps2``:
 ``time_s,accel_18g_mps2,accel_250g_mps2`` (the full scale in g in the name), which ``onboard
@@ -23,6 +23,8 @@ from onboard.units import G0_MPS2
 HEADER = ("time_s", "accel_mps2")
 #: the column of a trace written in g (standard gravity, 9.80665 m/s^2) instead of m/s^2
 G_COLUMN = "accel_g"
+#: time columns a trace may carry instead of seconds, and their scale to seconds (a logger's clock)
+TIME_COLUMNS = {"time_s": 1.0, "time_ms": 1e-3, "time_us": 1e-6}
 #: The column of one range in a multi-range trace: its full scale in g.
 RANGE_COLUMN = re.compile(r"accel_(\d+(?:\.\d+)?)g_mps2")
 
@@ -45,16 +47,18 @@ def write_trace_csv(dest: str | Path | IO[str], t_s: NDArray[np.float64],
 
 
 def read_trace_csv(src: str | Path | IO[str]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Read (t_s, accel_mps2), from an ``accel_mps2`` column or an ``accel_g`` one (converted). A
-    spreadsheet's export reads too (:func:`_table`). Raises TraceError with one line naming the
-    problem."""
+    """Read (t_s, accel_mps2), from an ``accel_mps2`` column or an ``accel_g`` one, and a
+    ``time_s``, ``time_ms`` or ``time_us`` one (converted). A spreadsheet's export reads too
+    (:func:`_table`). Raises TraceError with one line naming the problem."""
     names, lines, rows = _table(src)
     accel = next((c for c in (HEADER[1], G_COLUMN) if c in names), None)
-    if "time_s" not in names or accel is None:
+    time = next((c for c in TIME_COLUMNS if c in names), None)
+    if time is None or accel is None:
         raise TraceError(_where(src, f"no header: expected columns 'time_s,accel_mps2' (or "
-                                     f"'time_s,accel_g'), got {','.join(names)!r}"))
-    data = _numbers(src, lines, rows, [names.index("time_s"), names.index(accel)])
-    return data[:, 0].copy(), data[:, 1] * G0_MPS2 if accel == G_COLUMN else data[:, 1].copy()
+                                     f"time_ms / time_us, accel_g), got {','.join(names)!r}"))
+    data = _numbers(src, lines, rows, [names.index(time), names.index(accel)])
+    t_s = data[:, 0] * TIME_COLUMNS[time]
+    return t_s, data[:, 1] * G0_MPS2 if accel == G_COLUMN else data[:, 1].copy()
 
 
 def write_ranges_csv(dest: str | Path | IO[str], t_s: NDArray[np.float64],

@@ -1,6 +1,6 @@
 """Trace CSVs as loggers and spreadsheets write them: a byte-order mark, notes before the header,
-';' with decimal commas, tabs, values in g; each read to the same samples, and a bad cell named by
-its line in the file."""
+';' with decimal commas, tabs, values in g, a clock in ms or us; each read to the same samples, and
+a bad cell named by its line in the file."""
 
 from __future__ import annotations
 
@@ -43,6 +43,14 @@ def test_values_in_g_are_converted(tmp_path: Path) -> None:
     path.write_text("time_s,accel_g\n" + "\n".join(rows))
     t, a = read_trace_csv(path)
     np.testing.assert_allclose(a, A, rtol=1e-12)
+
+
+@pytest.mark.parametrize(("column", "scale"), [("time_ms", 1e3), ("time_us", 1e6)])
+def test_a_loggers_clock_in_ms_or_us(column: str, scale: float) -> None:
+    rows = (f"{t * scale:.3f},{a}" for t, a in zip(T, A, strict=True))
+    t, a = read_trace_csv(io.StringIO(f"{column},accel_mps2\n" + "\n".join(rows)))
+    np.testing.assert_allclose(t, T, atol=1e-9)
+    np.testing.assert_allclose(a, A)
 
 
 def test_a_bad_cell_is_named_by_its_line_in_the_file(tmp_path: Path) -> None:
