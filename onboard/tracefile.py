@@ -46,19 +46,21 @@ def write_trace_csv(dest: str | Path | IO[str], t_s: NDArray[np.float64],
     dest.write(buf.getvalue())
 
 
-def read_trace_csv(src: str | Path | IO[str]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def read_trace_csv(src: str | Path | IO[str], notes: list[str] | None = None
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Read (t_s, accel_mps2), from an ``accel_mps2`` column or an ``accel_g`` one, and a
     ``time_s``, ``time_ms`` or ``time_us`` one (converted). A spreadsheet's export reads too
-    (:func:`_table`). Raises TraceError with one line naming the problem."""
+    (:func:`_table`); times that repeat are rebuilt (:func:`_numbers`, a line to ``notes``).
+    Raises TraceError with one line naming the problem."""
     names, lines, rows = _table(src)
     accel = next((c for c in (HEADER[1], G_COLUMN) if c in names), None)
     time = next((c for c in TIME_COLUMNS if c in names), None)
     if time is None or accel is None:
         raise TraceError(_where(src, f"no header: expected columns 'time_s,accel_mps2' (or "
                                      f"time_ms / time_us, accel_g), got {','.join(names)!r}"))
-    data = _numbers(src, lines, rows, [names.index(time), names.index(accel)])
-    t_s = data[:, 0] * TIME_COLUMNS[time]
-    return t_s, data[:, 1] * G0_MPS2 if accel == G_COLUMN else data[:, 1].copy()
+    data = _numbers(src, lines, rows, [names.index(time), names.index(accel)], notes,
+                    TIME_COLUMNS[time])
+    return data[:, 0].copy(), data[:, 1] * G0_MPS2 if accel == G_COLUMN else data[:, 1].copy()
 
 
 def write_ranges_csv(dest: str | Path | IO[str], t_s: NDArray[np.float64],
@@ -142,9 +144,12 @@ def _table(src: str | Path | IO[str]) -> tuple[list[str], list[int], list[list[s
 
 
 def _numbers(src: str | Path | IO[str], lines: list[int], rows: list[list[str]],
-             cols: list[int]) -> NDArray[np.float64]:
+             cols: list[int], notes: list[str] | None = None, time_scale: float = 1.0
+             ) -> NDArray[np.float64]:
     """Columns ``cols`` of ``rows`` as floats (n, len(cols)), the first being time, which must
-    increase. TraceError naming the line of a non-numeric, missing or non-finite cell."""
+    increase, in s once times ``time_scale`` (a clock coarser than the sampling, whose stamps
+    repeat, is rebuilt at a steady rate: a line for it goes to ``notes``). TraceError naming the
+    line of a non-numeric, missing or non-finite cell, or of a time that goes back."""
     if not rows:
         raise TraceError(_where(src, "empty file: a header but no samples"))
     try:
@@ -160,9 +165,33 @@ def _numbers(src: str | Path | IO[str], lines: list[int], rows: list[list[str]],
     finite = np.isfinite(out).all(axis=1)
     if not finite.all():
         raise TraceError(_where(src, f"line {lines[int(np.argmin(finite))]}: non-finite value"))
+    out[:, 0] *= time_scale
     bad = np.flatnonzero(np.diff(out[:, 0]) <= 0)
     if bad.size:
-        b = int(bad[0])
-        raise TraceError(_where(src, f"line {lines[b + 1]}: time not increasing "
-                                     f"({out[b, 0]} -> {out[b + 1, 0]})"))
+        rebuilt = _coarse_clock(out[:, 0])
+        if rebuilt is None:
+            b = int(bad[0])
+            raise TraceError(_where(src, f"line {lines[b + 1]}: time not increasing "
+                                         f"({out[b, 0]} -> {out[b + 1, 0]})"))
+        tick = float(np.min(np.diff(out[:, 0])[np.diff(out[:, 0]) > 0]))
+        if notes is not None:
+            notes.append(f"{bad.size} samples repeat the time before them (a clock ticking every "
+                         f"{tick:g} s, coarser than the sampling): times rebuilt from the sample "
+                         f"count at {1.0 / float(rebuilt[1] - rebuilt[0]):.6g} Hz")
+        out[:, 0] = rebuilt
     return out
+
+
+def _coarse_clock(t: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """Times that repeat (never go back) from a clock coarser than the sampling: a steady rate
+    fitted to the sample count, where it stays within one tick of every stamp; else None."""
+    d = np.diff(t)
+    if np.any(d < 0) or not np.any(d > 0) or t.size < 10:
+        return None
+    tick = float(np.min(d[d > 0]))
+    k = np.arange(t.size, dtype=np.float64)
+    slope, icpt = np.polyfit(k, t, 1)
+    fit = icpt + slope * k
+    # the stamps truncate (or round) the true times: within a tick of a steady rate, or samples
+    # were lost or the rate changed, and the stamps cannot be rebuilt
+    return fit if slope > 0 and float(np.max(np.abs(t - fit))) <= tick else None

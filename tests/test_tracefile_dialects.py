@@ -53,6 +53,25 @@ def test_a_loggers_clock_in_ms_or_us(column: str, scale: float) -> None:
     np.testing.assert_allclose(a, A)
 
 
+def test_a_clock_coarser_than_the_sampling_is_rebuilt() -> None:
+    # 20 kHz stamped in whole ms (a logger's millis()): 20 samples share each stamp
+    t_true = 0.0123 + np.arange(400) / 20000
+    rows = "\n".join(f"{np.floor(x * 1e3):.0f},1.0" for x in t_true)
+    notes: list[str] = []
+    t, _ = read_trace_csv(io.StringIO("time_ms,accel_mps2\n" + rows), notes)
+    assert np.allclose(np.diff(t), 5e-5, rtol=1e-3)
+    assert np.max(np.abs(t - t_true)) <= 1e-3  # within a tick of the truth
+    assert len(notes) == 1 and "rebuilt from the sample count" in notes[0], notes
+    assert float(notes[0].split(" at ")[-1].split()[0]) == pytest.approx(20000.0, rel=1e-3)
+    # a time that goes back, or stamps no steady rate fits (lost samples), stay errors
+    back = "time_s,accel_mps2\n" + "\n".join(f"{x},1" for x in [0.0, 0.1, 0.2, 0.1] * 3)
+    with pytest.raises(TraceError, match="time not increasing"):
+        read_trace_csv(io.StringIO(back))
+    gap = np.concatenate([np.floor(t_true[:200] * 1e3), np.floor((t_true[200:] + 0.05) * 1e3)])
+    with pytest.raises(TraceError, match="time not increasing"):
+        read_trace_csv(io.StringIO("time_ms,accel_mps2\n" + "\n".join(f"{x:.0f},1" for x in gap)))
+
+
 def test_a_bad_cell_is_named_by_its_line_in_the_file(tmp_path: Path) -> None:
     path = tmp_path / "bad.csv"
     path.write_text("# note\ntime_s,accel_mps2\n0.0,1.0\n\n0.1,x\n")

@@ -79,8 +79,10 @@ def load_trace(path: str | Path, fmt: str | None = None, calibration: Calibratio
     if name == "csv" and csv_ranges(path):
         return _ranges_csv(src, stitch_config)
     if name == "csv":
-        t, a = read_trace_csv(path)
-        return LoadedTrace(src, name, t, a, a, info={"format": name})
+        notes: list[str] = []
+        t, a = read_trace_csv(path, notes)
+        return LoadedTrace(src, name, t, a, a,
+                           info={"format": name, **({"notes": notes} if notes else {})})
     if calibration is None:
         raise LogFormatError(f"{src}: a BlueDrop log needs --calibration CAL.toml")
     log = apply_calibration(read_log(path), calibration, where=src)
