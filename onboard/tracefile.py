@@ -11,6 +11,7 @@ import csv
 import io
 import re
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
@@ -46,21 +47,62 @@ def write_trace_csv(dest: str | Path | IO[str], t_s: NDArray[np.float64],
     dest.write(buf.getvalue())
 
 
-def read_trace_csv(src: str | Path | IO[str], notes: list[str] | None = None
+def read_trace_csv(src: str | Path | IO[str], notes: list[str] | None = None,
+                   columns: CsvColumns | None = None
                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Read (t_s, accel_mps2), from an ``accel_mps2`` column or an ``accel_g`` one, and a
-    ``time_s``, ``time_ms`` or ``time_us`` one (converted). A spreadsheet's export reads too
-    (:func:`_table`); times that repeat are rebuilt (:func:`_numbers`, a line to ``notes``).
-    Raises TraceError with one line naming the problem."""
+    ``time_s``, ``time_ms`` or ``time_us`` one (converted); or from the columns ``columns``
+    names. A spreadsheet's export reads too (:func:`_table`); times that repeat are rebuilt
+    (:func:`_numbers`, a line to ``notes``). Raises TraceError with one line naming the
+    problem."""
     names, lines, rows = _table(src)
-    accel = next((c for c in (HEADER[1], G_COLUMN) if c in names), None)
-    time = next((c for c in TIME_COLUMNS if c in names), None)
-    if time is None or accel is None:
-        raise TraceError(_where(src, f"no header: expected columns 'time_s,accel_mps2' (or "
-                                     f"time_ms / time_us, accel_g), got {','.join(names)!r}"))
-    data = _numbers(src, lines, rows, [names.index(time), names.index(accel)], notes,
-                    TIME_COLUMNS[time])
-    return data[:, 0].copy(), data[:, 1] * G0_MPS2 if accel == G_COLUMN else data[:, 1].copy()
+    if columns is not None:
+        for c in (columns.time, columns.accel):
+            if c not in names:
+                raise TraceError(_where(src, f"no column {c!r} (the file has {','.join(names)})"))
+        time, accel = columns.time, columns.accel
+        t_scale, a_scale = columns.scales()
+    else:
+        found_a = next((c for c in (HEADER[1], G_COLUMN) if c in names), None)
+        found_t = next((c for c in TIME_COLUMNS if c in names), None)
+        if found_t is None or found_a is None:
+            raise TraceError(_where(src, f"no header: expected columns 'time_s,accel_mps2' (or "
+                                         f"time_ms / time_us, accel_g; --columns names others), "
+                                         f"got {','.join(names)!r}"))
+        time, accel = found_t, found_a
+        t_scale, a_scale = TIME_COLUMNS[time], G0_MPS2 if accel == G_COLUMN else 1.0
+    data = _numbers(src, lines, rows, [names.index(time), names.index(accel)], notes, t_scale)
+    return data[:, 0].copy(), data[:, 1] * a_scale
+
+
+#: units a trace column may be read in, and their scale to s and to m/s^2
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
+ACCEL_UNITS = {"mps2": 1.0, "g": G0_MPS2}
+
+
+@dataclass(frozen=True, slots=True)
+class CsvColumns:
+    """The time and acceleration columns of a trace CSV that does not name them the usual way,
+    and their units: given, or read from the names' endings (``_ms``, ``_us``, else s; ``_g``,
+    else m/s^2)."""
+
+    time: str
+    accel: str
+    time_unit: str | None = None
+    accel_unit: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.time_unit is not None and self.time_unit not in TIME_UNITS:
+            raise TraceError(f"unknown time unit {self.time_unit!r} (known: {', '.join(TIME_UNITS)})")
+        if self.accel_unit is not None and self.accel_unit not in ACCEL_UNITS:
+            raise TraceError(f"unknown acceleration unit {self.accel_unit!r} "
+                             f"(known: {', '.join(ACCEL_UNITS)})")
+
+    def scales(self) -> tuple[float, float]:
+        """(to s, to m/s^2)."""
+        tu = self.time_unit or next((u for u in ("ms", "us") if self.time.endswith("_" + u)), "s")
+        au = self.accel_unit or ("g" if self.accel.endswith("_g") else "mps2")
+        return TIME_UNITS[tu], ACCEL_UNITS[au]
 
 
 def write_ranges_csv(dest: str | Path | IO[str], t_s: NDArray[np.float64],

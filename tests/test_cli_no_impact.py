@@ -112,3 +112,27 @@ def test_why_below_trigger_and_too_short() -> None:
     assert why.startswith("the largest rise above the quiet level (+0.00 g) is 0.2"), why
     assert "under the trigger's 0.5 g" in why
     assert "too few" in why_no_impact(t[:1], a[:1], DetectorConfig())
+
+
+def test_columns_named_on_the_command_line(tmp_path: Path, trace: tuple[np.ndarray, np.ndarray],
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    # an IMU's log: time in ms, three axes in g, none named the usual way
+    t, a = trace
+    imu = tmp_path / "imu.csv"
+    with open(imu, "w") as f:
+        f.write("t,ax,az\n")
+        np.savetxt(f, np.column_stack([t * 1e3, np.zeros_like(t), a / G0_MPS2]),
+                   fmt=("%.6f", "%.3f", "%.9f"), delimiter=",")
+    rc, _, err = _analyze(imu, capsys)
+    assert rc == 2 and "--columns names others" in err and "t,ax,az" in err, err
+    got = _json(imu, capsys, "--columns", "t,az", "--units", "ms,g")
+    plain = _json(SET / f"{ID}.csv", capsys)
+    assert len(got) == len(plain) == 1
+    for key in ("impact_velocity_mps", "penetration_depth_m", "t_contact_s"):
+        assert got[0][key] == pytest.approx(plain[0][key], rel=1e-4), key
+    for extra, needle in ((["--columns", "t,aq"], "no column 'aq' (the file has t,ax,az)"),
+                          (["--columns", "t,az", "--units", "min,g"], "--units: unknown time unit"),
+                          (["--units", "ms,g"], "--units: goes with --columns"),
+                          (["--columns", "t"], "--columns: expected TIME,ACCEL")):
+        rc, _, err = _analyze(imu, capsys, *extra)
+        assert rc == 2 and needle in err and len(err.strip().splitlines()) == 1, (extra, err)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from onboard.errors import TraceError
-from onboard.tracefile import read_ranges_csv, read_trace_csv, write_trace_csv
+from onboard.tracefile import CsvColumns, read_ranges_csv, read_trace_csv, write_trace_csv
 from onboard.units import G0_MPS2
 
 T = np.array([0.0, 0.0001, 0.0002])
@@ -104,3 +104,18 @@ def test_what_is_written_reads_back(tmp_path: Path) -> None:
     t2, a2 = read_trace_csv(tmp_path / "x.csv")
     np.testing.assert_allclose(t2, t, atol=1e-9)
     np.testing.assert_allclose(a2, a, atol=1e-6)
+
+
+def test_columns_named_by_the_caller_with_units_from_their_names() -> None:
+    rows = "\n".join(f"{t * 1e3},{a / G0_MPS2!r},7" for t, a in zip(T, A.tolist(), strict=True))
+    text = "stamp_ms,az_g,temp\n" + rows
+    t, a = read_trace_csv(io.StringIO(text), columns=CsvColumns("stamp_ms", "az_g"))
+    np.testing.assert_allclose(t, T, atol=1e-12)
+    np.testing.assert_allclose(a, A, rtol=1e-12)
+    # units given override the names' endings
+    t, a = read_trace_csv(io.StringIO(text), columns=CsvColumns("stamp_ms", "az_g", "ms", "mps2"))
+    np.testing.assert_allclose(a, A / G0_MPS2, rtol=1e-12)
+    with pytest.raises(TraceError, match="no column 'az'"):
+        read_trace_csv(io.StringIO(text), columns=CsvColumns("stamp_ms", "az"))
+    with pytest.raises(TraceError, match="unknown acceleration unit"):
+        CsvColumns("t", "a", None, "furlongs")

@@ -33,6 +33,7 @@ from onboard.formats.calibration import Calibration, load_calibration
 from onboard.formats.registry import AXES
 from onboard.impact import Flag
 from onboard.report import SoilReport
+from onboard.tracefile import CsvColumns
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -44,6 +45,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--axis", choices=AXES, default="axial",
                    help="what the analysis reads of a log with tilt channels: the axial accelerometers "
                         "(default) or the 3-axis resultant")
+    p.add_argument("--columns", metavar="TIME,ACCEL", default=None,
+                   help="a trace CSV's time and acceleration columns, where it does not name them "
+                        "time_s,accel_mps2 (units from the names' endings _ms, _us, _g, or --units)")
+    p.add_argument("--units", metavar="TIME,ACCEL", default=None,
+                   help="the units of --columns: s, ms or us; mps2 or g (e.g. ms,g)")
     p.add_argument("--invert-axis", action="store_true",
                    help="negate the axial specific force: for an accelerometer mounted to read "
                         "deceleration, and rest, as negative")
@@ -87,6 +93,7 @@ class Task:
     detector: DetectorConfig
     settings: FieldSettings
     invert_axis: bool = False
+    columns: CsvColumns | None = None
 
 
 @dataclass(slots=True)
@@ -139,14 +146,33 @@ def plan(args: argparse.Namespace, config: AnalysisConfig, detector: DetectorCon
         _check("white-dr", args.white_dr, 0.0, 100.0, "%", lo_open=True)
     if args.jobs is not None and not 1 <= args.jobs <= 256:
         raise SoilprobeError(f"--jobs: must be within [1, 256], got {args.jobs}")
+    columns = _columns(args.columns, args.units)
     files = collect_files(args.trace, args.format)
     cal = load_calibration(args.calibration) if args.calibration else None
     uw = args.unit_weight * 1e3 if args.unit_weight is not None else None
     settings = FieldSettings(args.medium, RateModel(RateLaw(args.rate_law), args.rate_k, args.v_ref),
                              args.n_kt, uw, args.profile_step, args.buoyancy_share, args.tilt_limit,
                              args.white_ch, args.white_dr, rho_w_kgm3=args.rho_w)
-    return [Task(str(f), args.format, cal, args.axis, config, detector, settings, args.invert_axis)
-            for f in files]
+    return [Task(str(f), args.format, cal, args.axis, config, detector, settings, args.invert_axis,
+                 columns) for f in files]
+
+
+def _columns(names: str | None, units: str | None) -> CsvColumns | None:
+    """--columns TIME,ACCEL and --units TIME,ACCEL; SoilprobeError (one line) if malformed."""
+    if names is None:
+        if units is not None:
+            raise SoilprobeError("--units: goes with --columns")
+        return None
+    parts = [x.strip() for x in names.split(",")]
+    unit_parts = [x.strip() for x in units.split(",")] if units is not None else [None, None]
+    if len(parts) != 2 or not all(parts):
+        raise SoilprobeError(f"--columns: expected TIME,ACCEL (two column names), got {names!r}")
+    if len(unit_parts) != 2:
+        raise SoilprobeError(f"--units: expected TIME,ACCEL (e.g. ms,g), got {units!r}")
+    try:
+        return CsvColumns(parts[0], parts[1], unit_parts[0] or None, unit_parts[1] or None)
+    except TraceError as e:
+        raise SoilprobeError(f"--units: {e}") from None
 
 
 def analyze_file(task: Task) -> FileResult:
@@ -154,7 +180,7 @@ def analyze_file(task: Task) -> FileResult:
     res = FileResult(task.path)
     try:
         fmt = format_of(task.path, task.fmt)
-        tr = load_trace(task.path, fmt, task.calibration, axis=task.axis)
+        tr = load_trace(task.path, fmt, task.calibration, axis=task.axis, columns=task.columns)
         if task.invert_axis:
             tr = dataclasses.replace(tr, accel_mps2=-tr.accel_mps2, axial_mps2=-tr.axial_mps2,
                                      info={**tr.info, "axis_inverted": True})

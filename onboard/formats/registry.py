@@ -15,7 +15,7 @@ from onboard.analysis.stitch import RangeChannel, StitchConfig, stitch
 from onboard.errors import LogFormatError
 from onboard.formats.bluedrop import read_log
 from onboard.formats.calibration import Calibration, apply_calibration
-from onboard.tracefile import csv_ranges, read_ranges_csv, read_trace_csv
+from onboard.tracefile import CsvColumns, csv_ranges, read_ranges_csv, read_trace_csv
 from onboard.units import G0_MPS2
 
 FloatArray = NDArray[np.float64]
@@ -70,17 +70,20 @@ AXES = ("axial", "resultant")
 
 
 def load_trace(path: str | Path, fmt: str | None = None, calibration: Calibration | None = None,
-               stitch_config: StitchConfig | None = None, axis: str = "axial") -> LoadedTrace:
-    """Read one file. Raises TraceError / LogFormatError (one line naming the file)."""
+               stitch_config: StitchConfig | None = None, axis: str = "axial",
+               columns: CsvColumns | None = None) -> LoadedTrace:
+    """Read one file (``columns``: a trace CSV's time and acceleration columns, where it does
+    not name them the usual way). Raises TraceError / LogFormatError (one line naming the
+    file)."""
     if axis not in AXES:
         raise LogFormatError(f"unknown axis {axis!r} (known: {', '.join(AXES)})")
     name = format_of(path, fmt)
     src = str(path)
-    if name == "csv" and csv_ranges(path):
+    if name == "csv" and columns is None and csv_ranges(path):
         return _ranges_csv(src, stitch_config)
     if name == "csv":
         notes: list[str] = []
-        t, a = read_trace_csv(path, notes)
+        t, a = read_trace_csv(path, notes, columns)
         return LoadedTrace(src, name, t, a, a,
                            info={"format": name, **({"notes": notes} if notes else {})})
     if calibration is None:
