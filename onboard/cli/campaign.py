@@ -188,7 +188,9 @@ def analyze_file(task: Task) -> FileResult:
         text = str(e)
         res.error = text if text.startswith(task.path) else f"{task.path}: {text}"
         return res
-    units = g_units_note(tr.t_s, tr.accel_mps2, task.config.gravity_mps2)
+    # under water a buoyant probe's rest reads less than g: no telling g from m/s^2 by it there
+    units = None if task.config.medium.water else \
+        g_units_note(tr.t_s, tr.accel_mps2, task.config.gravity_mps2)
     res.notes = list(tr.info.get("notes", [])) + ([units] if units else [])
     cfg, g = task.config, task.config.gravity_mps2
     channels = Channels(tr.t_s, tr.axial_mps2, tr.lateral_mps2, tr.pore_kpa) if fmt != "csv" else None
