@@ -56,7 +56,7 @@ def test_main_set_meets_the_targets() -> None:
     assert s["contact_within_tol"] >= 0.975
     # the contact's own 90 % interval (the fit's sd, the constants' refits, the unknown filter's
     # delay): measured 100 % of the truths, median width 1.15 tolerances (ten fresh draws:
-    # 97.5-100 %, 1.02-1.13)
+    # 98.3-100 %, 1.02-1.13)
     assert s["contact_interval_coverage"] >= 0.90
     assert s["contact_interval_width_tol"] <= 2.0 * 1.15
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
