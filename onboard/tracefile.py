@@ -190,23 +190,45 @@ def _numbers(src: str | Path | IO[str], lines: list[int], rows: list[list[str]],
              ) -> NDArray[np.float64]:
     """Columns ``cols`` of ``rows`` as floats (n, len(cols)), the first being time, which must
     increase, in s once times ``time_scale`` (a clock coarser than the sampling, whose stamps
-    repeat, is rebuilt at a steady rate: a line for it goes to ``notes``). TraceError naming the
-    line of a non-numeric, missing or non-finite cell, or of a time that goes back."""
+    repeat, is rebuilt at a steady rate: a line for it goes to ``notes``); rows whose reading is
+    empty or NaN are left out as missing samples (a line to ``notes``). TraceError naming the
+    line of a non-numeric or missing cell, a non-finite time or an infinite reading, or a time
+    that goes back."""
     if not rows:
         raise TraceError(_where(src, "empty file: a header but no samples"))
+
+    def cell(row: list[str], k: int) -> str:
+        # a reading left empty (a logger's dropout) is a missing sample, not a broken file
+        x = row[cols[k]]
+        return x if k == 0 or x.strip() else "nan"
+
     try:
-        out = np.column_stack([np.array([row[c] for row in rows], dtype=np.float64) for c in cols])
+        out = np.column_stack([np.array([cell(row, k) for row in rows], dtype=np.float64)
+                               for k in range(len(cols))])
     except (ValueError, IndexError):
         for n, row in zip(lines, rows, strict=True):  # which line: only once the fast way failed
             try:
-                [float(row[c]) for c in cols]
+                [float(cell(row, k)) for k in range(len(cols))]
             except (ValueError, IndexError):
                 raise TraceError(_where(src, f"line {n}: non-numeric or missing cell in "
                                              f"{','.join(row)!r}")) from None
         raise
-    finite = np.isfinite(out).all(axis=1)
-    if not finite.all():
-        raise TraceError(_where(src, f"line {lines[int(np.argmin(finite))]}: non-finite value"))
+    # a time that is not a number, or an infinite reading (no logger writes one for a dropout),
+    # is a broken file; a NaN or empty reading a missing sample
+    broken = ~np.isfinite(out[:, 0]) | np.isinf(out[:, 1:]).any(axis=1)
+    if broken.any():
+        raise TraceError(_where(src, f"line {lines[int(np.argmax(broken))]}: non-finite value"))
+    missing = np.isnan(out[:, 1:]).any(axis=1)
+    if missing.all():
+        raise TraceError(_where(src, "no readings: every acceleration cell is empty or NaN"))
+    if missing.any():
+        gone = [lines[i] for i in np.flatnonzero(missing)]
+        if notes is not None:
+            shown = ", ".join(map(str, gone[:5])) + (", ..." if len(gone) > 5 else "")
+            notes.append(f"{len(gone)} rows without a reading (empty or NaN; lines {shown}) left "
+                         f"out: the analysis sees them as missing samples")
+        out = out[~missing]
+        lines = [lines[i] for i in np.flatnonzero(~missing)]
     out[:, 0] *= time_scale
     bad = np.flatnonzero(np.diff(out[:, 0]) <= 0)
     if bad.size:

@@ -119,3 +119,21 @@ def test_columns_named_by_the_caller_with_units_from_their_names() -> None:
         read_trace_csv(io.StringIO(text), columns=CsvColumns("stamp_ms", "az"))
     with pytest.raises(TraceError, match="unknown acceleration unit"):
         CsvColumns("t", "a", None, "furlongs")
+
+
+def test_a_readings_dropout_is_a_missing_sample(tmp_path: Path) -> None:
+    # a logger writes an empty cell or NaN where a reading was lost: those rows go, with a note,
+    # and the analysis sees a time gap (samples_missing); a time that is no number, or an infinite
+    # reading, is still a broken file
+    text = "time_s,accel_mps2\n0.0,1.0\n0.0001,\n0.0002,nan\n0.0003,2.0\n0.0004,3.0\n"
+    notes: list[str] = []
+    t, a = read_trace_csv(io.StringIO(text), notes)
+    np.testing.assert_allclose(t, [0.0, 0.0003, 0.0004])
+    np.testing.assert_allclose(a, [1.0, 2.0, 3.0])
+    assert len(notes) == 1 and notes[0].startswith("2 rows without a reading") and "lines 3, 4" in notes[0]
+    with pytest.raises(TraceError, match="line 3: non-finite value"):
+        read_trace_csv(io.StringIO("time_s,accel_mps2\n0.0,1.0\nnan,1.0\n"))
+    with pytest.raises(TraceError, match="line 2: non-numeric or missing cell"):
+        read_trace_csv(io.StringIO("time_s,accel_mps2\n,1.0\n"))
+    with pytest.raises(TraceError, match="no readings"):
+        read_trace_csv(io.StringIO("time_s,accel_mps2\n0.0,\n0.1,nan\n"))
