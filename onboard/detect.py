@@ -291,12 +291,7 @@ class ImpactDetector:
         return j + n_win - prev
 
     def _trigger_mps2(self) -> float:
-        """The free-fall trigger while the quiet level is near 0, else the ordinary one; never
-        within 6 noise rms of the level (a noisy sensor must not trigger on its own noise)."""
-        cfg = self.config
-        free_fall = abs(self._level) < 0.3 * max(cfg.gravity_mps2, 0.1 * G0_MPS2)
-        base = (cfg.free_fall_trigger_g if free_fall else cfg.trigger_g) * G0_MPS2
-        return max(base, 6.0 * self._noise)
+        return self.config.trigger_mps2(self._level, self._noise)
 
     def _append(self, t: FloatArray, a: FloatArray) -> None:
         if t.size:

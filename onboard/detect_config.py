@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from onboard.bounds import check
+from onboard.units import G0_MPS2
 
 #: The rest that closes an impact under water (s): it alone gives the bias (the descent before
 #: contact need not read exactly +1 g), past its first 20 ms (the rebound's last swing).
@@ -28,3 +29,11 @@ class DetectorConfig:
         for name in ("gravity_mps2", "trigger_g", "free_fall_trigger_g", "pre_s", "rest_window_s",
                      "rest_tol_g", "max_impact_s", "slow_trigger_g"):
             check(name, getattr(self, name))  # the physical bounds of onboard.bounds
+
+    def trigger_mps2(self, level_mps2: float, noise_mps2: float = 0.0) -> float:
+        """The rise above a quiet level (m/s^2) that arms an impact: the free-fall trigger while
+        the level is near 0, else the ordinary one; never within 6 noise rms (m/s^2) of the level
+        (a noisy sensor must not trigger on its own noise)."""
+        free_fall = abs(level_mps2) < 0.3 * max(self.gravity_mps2, 0.1 * G0_MPS2)
+        base = (self.free_fall_trigger_g if free_fall else self.trigger_g) * G0_MPS2
+        return max(base, 6.0 * noise_mps2)

@@ -25,12 +25,6 @@ G_UNITS_TOL = 0.3
 EDGE_SHARE, EDGE_MAX_S = 0.1, 0.02
 
 
-def _trigger_mps2(level: float, g: float, cfg: DetectorConfig) -> float:
-    """The rise above ``level`` that arms the detector: free fall's or a hanging / resting one's."""
-    free_fall = abs(level) < 0.5 * abs(g)
-    return (cfg.free_fall_trigger_g if free_fall else cfg.trigger_g) * G0_MPS2
-
-
 def why_no_impact(t_s: FloatArray, accel_mps2: FloatArray, cfg: DetectorConfig,
                   knocks: int = 0) -> str:
     """One line (no trailing period) on why the detector found no impact in this trace (s, m/s^2
@@ -44,7 +38,7 @@ def why_no_impact(t_s: FloatArray, accel_mps2: FloatArray, cfg: DetectorConfig,
     n_edge = _edge_samples(t)
     first, last = float(np.median(a[:n_edge])), float(np.median(a[-n_edge:]))
     rise, fall = float(a.max()) - level, level - float(a.min())
-    trig = _trigger_mps2(level, g, cfg)
+    trig = cfg.trigger_mps2(level)
     if fall > trig and fall > INVERTED_RATIO * max(rise, 0.0):
         end = f", and it ends at {last / G0_MPS2:+.2f} g" if last < -0.5 * abs(g) else ""
         return (f"the largest excursion is downward ({float(a.min()) / G0_MPS2:+.1f} g, the largest "
