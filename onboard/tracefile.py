@@ -24,8 +24,8 @@ from onboard.units import G0_MPS2
 HEADER = ("time_s", "accel_mps2")
 #: the column of a trace written in g (standard gravity, 9.80665 m/s^2) instead of m/s^2
 G_COLUMN = "accel_g"
-#: time columns a trace may carry instead of seconds, and their scale to seconds (a logger's clock)
-TIME_COLUMNS = {"time_s": 1.0, "time_ms": 1e-3, "time_us": 1e-6}
+#: time columns a trace may carry (a logger's clock in ms or us: the unit is the name's ending)
+TIME_COLUMNS = ("time_s", "time_ms", "time_us")
 #: The column of one range in a multi-range trace: its full scale in g.
 RANGE_COLUMN = re.compile(r"accel_(\d+(?:\.\d+)?)g_mps2")
 
@@ -70,7 +70,7 @@ def read_trace_csv(src: str | Path | IO[str], notes: list[str] | None = None,
                                          f"time_ms / time_us, accel_g; --columns names others), "
                                          f"got {','.join(names)!r}"))
         time, accel = found_t, found_a
-        t_scale, a_scale = TIME_COLUMNS[time], G0_MPS2 if accel == G_COLUMN else 1.0
+        t_scale, a_scale = CsvColumns(time, accel).scales()
     data = _numbers(src, lines, rows, [names.index(time), names.index(accel)], notes, t_scale)
     return data[:, 0].copy(), data[:, 1] * a_scale
 
@@ -177,8 +177,7 @@ def _table(src: str | Path | IO[str]) -> tuple[list[str], list[int], list[list[s
     parsed = list(csv.reader(lines[first:], delimiter=sep))
     names = [h.strip() for h in parsed[0]]
     # blank lines and rows of empty cells are no samples
-    keep = [n for n, row in enumerate(parsed) if n and row and (len(row) > 1 or row[0].strip())
-            and (row[0].strip() or any(c.strip() for c in row))]
+    keep = [n for n, row in enumerate(parsed) if n and any(c.strip() for c in row)]
     rows = [parsed[n] for n in keep]
     if sep != ",":  # a decimal comma goes with a ';' or tab separator
         rows = [[c.replace(",", ".") for c in row] for row in rows]

@@ -81,17 +81,16 @@ def on_motion_clock(report: SoilReport, delay_s: float | None, dt_s: float) -> S
     and duration do not move: the whole reading lags alike); unknown (None), the contact is taken
     ASSUMED_DELAY_SAMPLES sample intervals ``dt_s`` earlier and its interval's lower end reaches
     FILTER_DELAY_SAMPLES earlier (its upper end stays: no delay at all)."""
-    iv = dict(report.intervals)
+    # how far the contact, its interval's lower end and its upper end move earlier (s)
     if delay_s is None:
-        if "t_contact_s" in iv:
-            lo, hi = iv["t_contact_s"]
-            iv["t_contact_s"] = [lo - FILTER_DELAY_SAMPLES * dt_s, hi]
-        return dataclasses.replace(report, intervals=iv,
-                                   t_contact_s=report.t_contact_s - ASSUMED_DELAY_SAMPLES * dt_s)
+        at, lo_by, hi_by = ASSUMED_DELAY_SAMPLES * dt_s, FILTER_DELAY_SAMPLES * dt_s, 0.0
+    else:
+        at = lo_by = hi_by = delay_s
+    iv = dict(report.intervals)
     if "t_contact_s" in iv:
         lo, hi = iv["t_contact_s"]
-        iv["t_contact_s"] = [lo - delay_s, hi - delay_s]
-    return dataclasses.replace(report, t_contact_s=report.t_contact_s - delay_s, intervals=iv)
+        iv["t_contact_s"] = [lo - lo_by, hi - hi_by]
+    return dataclasses.replace(report, t_contact_s=report.t_contact_s - at, intervals=iv)
 
 
 def at_onset_contact(report: SoilReport, m: MeasuredImpact) -> SoilReport:
