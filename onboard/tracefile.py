@@ -129,15 +129,18 @@ def csv_ranges(src: str | Path) -> tuple[float, ...]:
     return tuple(float(m.group(1)) for h in names if (m := RANGE_COLUMN.fullmatch(h)))
 
 
-def read_ranges_csv(src: str | Path) -> tuple[NDArray[np.float64], list[tuple[float, NDArray[np.float64]]]]:
-    """Read a multi-range trace: (t_s, [(full scale g, values m/s^2), ...]). TraceError naming the
+def read_ranges_csv(src: str | Path, notes: list[str] | None = None
+                    ) -> tuple[NDArray[np.float64], list[tuple[float, NDArray[np.float64]]]]:
+    """Read a multi-range trace: (t_s, [(full scale g, values m/s^2), ...]); rows left out or
+    times rebuilt as :func:`_numbers` does, with a line to ``notes``. TraceError naming the
     problem (a non-numeric cell, time not increasing, fewer than two ranges)."""
     names, lines, rows = _table(src)
     cols = [h for h in names if RANGE_COLUMN.fullmatch(h)]
     if "time_s" not in names or len(cols) < 2:
         raise TraceError(f"{src}: a multi-range trace needs time_s and two or more "
                          f"accel_<N>g_mps2 columns, got {','.join(names)!r}")
-    arr = _numbers(src, lines, rows, [names.index("time_s"), *(names.index(c) for c in cols)])
+    arr = _numbers(src, lines, rows, [names.index("time_s"), *(names.index(c) for c in cols)],
+                   notes)
     scales = [float(m.group(1)) for c in cols if (m := RANGE_COLUMN.fullmatch(c))]
     return arr[:, 0].copy(), [(g, arr[:, 1 + i].copy()) for i, g in enumerate(scales)]
 

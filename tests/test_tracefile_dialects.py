@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from onboard.errors import TraceError
+from onboard.formats import load_trace
 from onboard.tracefile import CsvColumns, read_ranges_csv, read_trace_csv, write_trace_csv
 from onboard.units import G0_MPS2
 
@@ -137,3 +138,15 @@ def test_a_readings_dropout_is_a_missing_sample(tmp_path: Path) -> None:
         read_trace_csv(io.StringIO("time_s,accel_mps2\n,1.0\n"))
     with pytest.raises(TraceError, match="no readings"):
         read_trace_csv(io.StringIO("time_s,accel_mps2\n0.0,\n0.1,nan\n"))
+
+
+def test_a_multi_range_traces_dropout_is_noted(tmp_path: Path) -> None:
+    # the same rule for a board's several ranges: the row goes, and the loaded trace says so
+    path = tmp_path / "ranges.csv"
+    path.write_text("time_s,accel_18g_mps2,accel_250g_mps2\n0,1.5,1.25\n0.0001,,2.0\n"
+                    "0.0002,2.5,2.75\n")
+    notes: list[str] = []
+    t, cols = read_ranges_csv(path, notes)
+    np.testing.assert_allclose(t, [0.0, 0.0002])
+    assert len(notes) == 1 and notes[0].startswith("1 rows without a reading"), notes
+    assert notes[0] in load_trace(path).info["notes"]

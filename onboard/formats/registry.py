@@ -120,13 +120,14 @@ def load_trace(path: str | Path, fmt: str | None = None, calibration: Calibratio
 def _ranges_csv(src: str, stitch_config: StitchConfig | None) -> LoadedTrace:
     """A trace CSV of several ranges (a multi-range board's), stitched as the live service does
     (onboard.service.ranges): values in g, cross-calibrated on the whole file."""
-    t, cols = read_ranges_csv(src)
+    notes: list[str] = []
+    t, cols = read_ranges_csv(src, notes)
     ranges = [RangeChannel(f"{g:g}g", g, v / G0_MPS2) for g, v in cols]
     if len({c.name for c in ranges}) != len(ranges):
         raise LogFormatError(f"{src}: two columns of one range")
     st = stitch(ranges, cfg=stitch_config)
     axial = st.values * G0_MPS2
-    notes = [f"{st.clipped} samples beyond every range (clipped)"] if st.clipped else []
+    notes += [f"{st.clipped} samples beyond every range (clipped)"] if st.clipped else []
     info: dict[str, Any] = {
         "format": "csv", "ranges_g": [g for g, _ in cols],
         "stitch": [{"range": c.name, "bias_g": c.bias, "gain": c.gain, "fit": c.fit.value,
