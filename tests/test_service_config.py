@@ -55,6 +55,8 @@ def test_example_config_loads_and_flags_override() -> None:
     ("[analysis]\nv_ref_mps = 0.0\n", "v_ref_mps"),
     ("[analysis]\nunit_weight_knm3 = 40.0\n", "unit_weight_knm3"),
     ("[analysis]\nbuoyancy_share = 1.0\n", "buoyancy_share"),
+    ("[analysis]\nphi_range_deg = [45.0, 27.0]\n", "analysis.phi_range_deg"),
+    ("[analysis]\nphi_range_deg = 45.0\n", "analysis.phi_range_deg"),
 ])  # fmt: skip
 def test_bad_config_names_the_field(tmp_path: Path, text: str, field: str) -> None:
     f = tmp_path / "svc.toml"
@@ -83,6 +85,11 @@ def test_field_settings_and_ranges_from_the_file_and_the_flags(tmp_path: Path) -
     assert (fs.rate.law.value, fs.rate.k, fs.rate.v_ref_mps) == ("asinh", 0.4, 0.01)
     assert (fs.unit_weight_npm3, fs.buoyancy_share) == (7500.0, 0.3)
     assert cfg.sensor_ranges == ((2, 2.0), (3, 50.0))
+    # a sand's phi range: the default, the file's, the flag's (the job's analysis takes it)
+    assert load_config(None).phi_range_deg == (27.0, 45.0)
+    f.write_text("[analysis]\nphi_range_deg = [30, 50]\n")
+    assert load_config(f).phi_range_deg == (30.0, 50.0)
+    assert load_config(f, {"phi_range_deg": "27,48"}).phi_range_deg == (27.0, 48.0)
 
 
 def test_probe_ids_from_the_file_and_the_flags(tmp_path: Path) -> None:

@@ -42,7 +42,7 @@ def test_main_set_meets_the_targets() -> None:
     # measured 98.3 % (ten fresh draws of the same distribution: 97.5, 99.2, 98.3, 95.0, 95.8,
     # 97.5, 98.3, 97.5, 99.2, 98.3 %)
     assert s["class_accuracy"] >= 0.96, s["class_confusion"]
-    # measured: v 0.11 %, z 0.24 %, rho_f 5.0 % / 0.02 %, sigma_c 1.7 %, phi 0.36 deg, grain 3.1 %,
+    # measured: v 0.11 %, z 0.24 %, rho_f 5.0 % / 0.02 %, sigma_c 1.7 %, phi 0.30 deg, grain 3.1 %,
     # pooled coverage 96.0 %
     # (v and z read the gain off the quiet segments: exact here, so that only adds their noise)
     assert s["v_rel"] <= _limit(0.005, 0.0010)
@@ -50,7 +50,7 @@ def test_main_set_meets_the_targets() -> None:
     assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.050)
     assert s["rho_f_rel_given"] <= _limit(0.02, 0.0002)
     assert s["sigma_c_rel"] <= _limit(0.10, 0.017)
-    assert s["phi_abs_deg"] <= _limit(2.0, 0.36)
+    assert s["phi_abs_deg"] <= _limit(2.0, 0.30)
     assert s["grain_rel"] <= _limit(0.15, 0.031)
     # measured 1.000 (ten fresh draws: 98.3-100 %, 99.5 % of the 1320 drops of all eleven)
     assert s["contact_within_tol"] >= 0.975
@@ -70,11 +70,12 @@ def test_constants_off_by_their_uncertainty() -> None:
     """mu and K0 each off by a lognormal 20 % draw in the probe file, the gain by a normal 1 %."""
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
-    # measured: class 98.3 %, v 0.68 %, z 0.67 %, rho_f 9.4 %, sigma_c 7.4 %, phi 3.6 deg,
+    # measured: class 98.3 %, v 0.68 %, z 0.67 %, rho_f 9.4 %, sigma_c 7.4 %, phi 2.7 deg,
     # contact 98.3 %, pooled coverage 90.8 % (ten fresh draws: 86.7-93.1 %)
     assert s["v_rel"] <= 0.01 and s["depth_rel"] <= 0.01
     assert s["rho_f_rel_unknown"] <= 0.20
     assert s["sigma_c_rel"] <= _limit(0.20, 0.074)
+    # (a sand's phi held within 27-45 deg: 3.6 deg without; ten fresh draws 2.0-4.4, 2.0-5.6 without)
     assert s["phi_abs_deg"] <= 5.0
     assert s["contact_within_tol"] >= 0.95
     # measured 97.5 % of the truths in the contact's interval, median width 1.17 tolerances

@@ -56,7 +56,7 @@ def test_water_drops_meet_the_targets() -> None:
     assert all(r.get("n_impacts_unknown") == 1 for r in results), \
         [(r["id"], r.get("n_impacts_unknown")) for r in results if r.get("n_impacts_unknown") != 1]
     assert s["class_accuracy"] >= 0.95, s["class_confusion"]
-    # measured: v 0.04 %, z 0.08 %, contact 100 %, sigma_c 0.7 %, phi 2.1 deg, class 100 %
+    # measured: v 0.04 %, z 0.07 %, contact 100 %, sigma_c 0.7 %, phi 2.3 deg, class 100 %
     assert s["v_rel"] <= _limit(0.02, 0.0004)
     assert s["depth_rel"] <= _limit(0.02, 0.0008)
     assert s["contact_within_tol"] >= 0.9

@@ -131,7 +131,8 @@ def test_a_water_drop_is_analysed_with_the_water_physics(soil: Soil, cls: str) -
         known = AnalysisConfig(BLUEDROP, G, rho0_kgm3=1900.0, medium=WATER, resimulate=False)
         (res_w,) = analyze_trace(tr.t_s, tr.accel_mps2, known, WATER_DET)
         assert res_w.report.phi_deg == pytest.approx(32.0, abs=2.0)
-        air = AnalysisConfig(BLUEDROP, G, rho0_kgm3=1900.0, resimulate=False)
+        # (the fit's own phi: a sand's range of angles would hold it at 27)
+        air = AnalysisConfig(BLUEDROP, G, rho0_kgm3=1900.0, resimulate=False, phi_range_deg=(0.0, 90.0))
         (res_air,) = analyze_trace(tr.t_s, tr.accel_mps2, air, WATER_DET)
         assert res_air.report.phi_deg is not None and res_air.report.phi_deg < 25.0
 

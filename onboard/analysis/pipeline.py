@@ -42,6 +42,7 @@ from onboard.analysis.reporting import (
     build_report,
     empty_report,
     on_motion_clock,
+    phi_in_range,
     without_soil,
 )
 from onboard.analysis.result import ImpactAnalysis, Kinematics, ModelFit
@@ -199,6 +200,7 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
                                 clip_time(clip, impact.t_s, m))
     elif cfg.medium.water:  # the mudline, speed and depth keep their uncertainty without a soil fit
         report = with_kinematics(report, impact, m, cfg, clip.velocity_sd_mps)
+    report = phi_in_range(report, cfg.phi_range_deg, cfg.uncertainty.k0_rel)
     if layered is not None:
         lo, hi = report.intervals.get("penetration_depth_m", [math.nan, math.nan])
         c_half = Z90 * m.contact_sd_s * m.impact_velocity_mps

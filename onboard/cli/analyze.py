@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from onboard.analysis.config import SAND_PHI_RANGE_DEG, parse_phi_range
 from onboard.analysis.pipeline import AnalysisConfig
 from onboard.bounds import check
 from onboard.cli import campaign
@@ -28,6 +29,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="initial soil density if known (kg/m^3, 0 = unknown): sharpens rho_f")
     p.add_argument("--trigger-g", type=float, default=None, help="impact trigger above +g (g)")
     p.add_argument("--json", action="store_true", help='print {"impacts": [report, ...]}')
+    p.add_argument("--phi-range", metavar="LO,HI", default=None,
+                   help="friction angles a sand's phi is reported within where the data leave it "
+                        f"there (deg), default {SAND_PHI_RANGE_DEG[0]:g},{SAND_PHI_RANGE_DEG[1]:g} "
+                        "(e.g. 27,50 for lunar regolith)")
     campaign.add_arguments(p)
 
 
@@ -57,8 +62,10 @@ def run(args: argparse.Namespace) -> int:
         if medium.water:  # a longer rest: the bias comes from it alone, past the rebound
             det_kw["rest_window_s"] = WATER_REST_WINDOW_S
         det = DetectorConfig(gravity_mps2=args.gravity, **det_kw)
+        phi_range = SAND_PHI_RANGE_DEG if args.phi_range is None else \
+            parse_phi_range(args.phi_range, "--phi-range")
         cfg = AnalysisConfig(probe, args.gravity, rho0, resimulate=False, uncertainty=uncertainty,
-                             medium=medium)
+                             medium=medium, phi_range_deg=phi_range)
         tasks = campaign.plan(args, cfg, det)
     except SoilprobeError as e:
         print(f"error: {e}", file=sys.stderr)

@@ -58,6 +58,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="strain-rate factor of q_sbc, as onboard analyze's (default log)")
     p.add_argument("--rate-k", type=float, help="its parameter K (default 1.0)")
     p.add_argument("--v-ref", type=float, help="its reference rate, m/s (default 0.02, CPT)")
+    p.add_argument("--phi-range", metavar="LO,HI",
+                   help="friction angles a sand's phi is reported within, deg (default 27,45)")
     p.add_argument("--unit-weight", type=float, metavar="KNM3",
                    help="overburden unit weight, kN/m^3 (default 6 water / 17 air)")
     p.add_argument("--buoyancy-share", type=float, help="buoyancy / weight in water (default 0)")
@@ -86,7 +88,7 @@ def _overrides(args: argparse.Namespace) -> dict[str, Any]:
         "profile_step_m": args.profile_step, "n_kt": args.n_kt,
         "rate_law": args.rate_law, "rate_k": args.rate_k, "v_ref_mps": args.v_ref,
         "unit_weight_knm3": args.unit_weight, "buoyancy_share": args.buoyancy_share,
-        "sensor_ranges": args.sensor_ranges,
+        "sensor_ranges": args.sensor_ranges, "phi_range_deg": args.phi_range,
     }  # fmt: skip
     if args.gcs == ["peers"]:
         ov["gcs"] = []

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from onboard import bounds
+from onboard.analysis.config import SAND_PHI_RANGE_DEG, parse_phi_range
 from onboard.analysis.field import CPT_RATE_MPS, RateLaw, RateModel
 from onboard.analysis.field_impact import FieldSettings
 from onboard.analysis.uncertainty import ConstantsUncertainty
@@ -68,6 +69,8 @@ class ServiceConfig:
     uncertainty: ConstantsUncertainty = field(default_factory=ConstantsUncertainty)
     #: the field outputs of every full report (profile step, medium, N_kt), as ``onboard analyze``'s
     field_settings: FieldSettings = field(default_factory=FieldSettings)
+    #: the friction angles a sand's phi is reported within (deg), as ``onboard analyze --phi-range``
+    phi_range_deg: tuple[float, float] = SAND_PHI_RANGE_DEG
     #: a board with several ranges: sensor id -> full scale (g); empty: one sensor, ``sensor_id``
     sensor_ranges: tuple[tuple[int, float], ...] = ()
 
@@ -129,7 +132,7 @@ _SERVICE_KEYS = {"system_id", "component_id", "probe_bind", "gcs", "gcs_bind", "
 _DETECTOR_KEYS = {"trigger_g", "pre_s", "rest_window_s", "rest_tol_g", "max_impact_s"}
 _IMU_KEYS = {"rate_hz", "axis", "instance", "sign", "scale_mps2", "batch_len"}
 _ANALYSIS_KEYS = {"gravity_mps2", "rho0_kgm3", "profile_step_m", "medium", "rho_w_kgm3", "n_kt",
-                  "rate_law", "rate_k", "v_ref_mps", "unit_weight_knm3", "buoyancy_share"}
+                  "rate_law", "rate_k", "v_ref_mps", "unit_weight_knm3", "buoyancy_share", "phi_range_deg"}
 
 
 def _section(d: dict[str, Any], name: str, allowed: set[str]) -> dict[str, Any]:
@@ -220,8 +223,8 @@ def config_from_dict(d: dict[str, Any], overrides: dict[str, Any], base_dir: Pat
     Override keys: the [service] keys, ``probe_file``, ``key_file``, and the [analysis] keys
     (``gravity_mps2``, ``rho0_kgm3``, ``medium`` (auto, air or water), ``rho_w_kgm3`` and the
     field outputs' ``profile_step_m``, ``n_kt``, ``rate_law``, ``rate_k``, ``v_ref_mps``,
-    ``unit_weight_knm3``, ``buoyancy_share``). Relative file paths in the TOML are taken from
-    ``base_dir``.
+    ``unit_weight_knm3``, ``buoyancy_share``; ``phi_range_deg``, "LO,HI" or a pair). Relative
+    file paths in the TOML are taken from ``base_dir``.
     """
     for key in d:
         if key not in ("service", "probe", "detector", "imu", "analysis"):
@@ -293,6 +296,8 @@ def config_from_dict(d: dict[str, Any], overrides: dict[str, Any], base_dir: Pat
         medium=medium,
         uncertainty=uncertainty,
         field_settings=_field_settings(ana),
+        phi_range_deg=parse_phi_range(ana.get("phi_range_deg", list(SAND_PHI_RANGE_DEG)),
+                                      "analysis.phi_range_deg"),
         sensor_ranges=parse_sensor_ranges("sensor_ranges", svc.get("sensor_ranges", {})),
     )
 

@@ -39,7 +39,8 @@ class Jobs:
             s = core.params.settings
             job = Job(imp, c.batches, AnalysisConfig(s.probe, s.gravity_mps2, s.rho0_kgm3,
                                                      medium=core.cfg.medium,
-                                                     uncertainty=core.cfg.uncertainty),
+                                                     uncertainty=core.cfg.uncertainty,
+                                                     phi_range_deg=core.cfg.phi_range_deg),
                       core.params.as_dict(), self._metadata(), c.since_s, now, core.record,
                       core.cfg.field_settings, c.ranges)  # fmt: skip
             core.log(logging.INFO, f"impact {imp.impact_id} closed: {imp.t_s.size} samples, "
