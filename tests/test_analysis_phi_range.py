@@ -1,4 +1,4 @@
-"""A sand's friction angle within the angles sands take (reporting.phi_in_range): the trace fixes
+"""A sand's friction angle within the angles sands take (onboard.analysis.phi_range): the trace fixes
 K0 tan(phi) only, so a K0 given 20 % off moves phi by up to 5 deg, past 45; the range bounds phi
 where the data leave it there, and not where they outweigh it."""
 
@@ -14,8 +14,10 @@ import pytest
 from committed_set import SET, truth_of
 
 from onboard.analysis.config import AnalysisConfig, parse_phi_range
+from onboard.analysis.inversion import StrengthLaw
+from onboard.analysis.layers import Layer, TwoLayerFit
+from onboard.analysis.phi_range import layers_in_range, phi_in_range
 from onboard.analysis.pipeline import analyze_trace
-from onboard.analysis.reporting import phi_in_range
 from onboard.configfiles import load_probe_file
 from onboard.detect import DetectorConfig
 from onboard.errors import ConfigError
@@ -106,3 +108,16 @@ def test_a_bad_range_is_a_config_error(value: object) -> None:
     with pytest.raises(ConfigError, match="phi"):
         parse_phi_range(value, "--phi-range")
     assert parse_phi_range("27,50", "--phi-range") == (27.0, 50.0)
+
+
+def test_a_frictional_layer_is_held_in_the_range_as_a_report_is() -> None:
+    def layer(law: StrengthLaw, phi: float, iv: tuple[float, float]) -> Layer:
+        return Layer(0.0, 0.1, law, 1700.0, 1600.0, 0.06, 0.0, phi, (0.0, 0.0), {"phi_deg": iv})
+
+    two = TwoLayerFit((layer(StrengthLaw.FRICTIONAL, 48.0, (40.0, 56.0)),
+                       layer(StrengthLaw.COHESIVE, 0.0, (0.0, 0.0))), 0.1, 50.0, 12.0)
+    top, bottom = layers_in_range(two, SAND, 0.2).layers
+    # (K0's own spread about 48 reaches lower than the fit's interval: 38.6)
+    lo = math.degrees(math.atan(math.tan(math.radians(48.0)) * math.exp(-1.6449 * 0.2)))
+    assert (top.phi_deg, top.intervals["phi_deg"]) == (45.0, (pytest.approx(lo), 45.0))
+    assert bottom == two.layers[1]

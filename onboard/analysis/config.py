@@ -29,7 +29,7 @@ class AnalysisConfig:
     uncertainty: ConstantsUncertainty = ConstantsUncertainty()  # of mu, K0 and the gain (1 sd, rel.)
     medium: Medium = AIR  # water: buoyancy, drag, added mass, effective overburden (physics.medium)
     #: the friction angles (deg) a frictional soil's phi is reported within where the data leave
-    #: it there (reporting.phi_in_range); lunar regolith reaches 50 (Lunar Sourcebook, ch. 9)
+    #: it there (onboard.analysis.phi_range); lunar regolith reaches 50 (Lunar Sourcebook, ch. 9)
     phi_range_deg: tuple[float, float] = SAND_PHI_RANGE_DEG
 
     def __post_init__(self) -> None:

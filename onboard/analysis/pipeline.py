@@ -36,13 +36,13 @@ from onboard.analysis.layers import (
 )
 from onboard.analysis.level_change import last_level_start
 from onboard.analysis.model_curve import model_curve
+from onboard.analysis.phi_range import layers_in_range, phi_in_range
 from onboard.analysis.refits import with_constants, with_kinematics
 from onboard.analysis.reporting import (
     at_onset_contact,
     build_report,
     empty_report,
     on_motion_clock,
-    phi_in_range,
     without_soil,
 )
 from onboard.analysis.result import ImpactAnalysis, Kinematics, ModelFit
@@ -205,6 +205,7 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
         lo, hi = report.intervals.get("penetration_depth_m", [math.nan, math.nan])
         c_half = Z90 * m.contact_sd_s * m.impact_velocity_mps
         layered = with_depth_error(layered, m.penetration_depth_m, (lo, hi), c_half)
+        layered = layers_in_range(layered, cfg.phi_range_deg, cfg.uncertainty.k0_rel)
         report = dataclasses.replace(report, layers=[x.as_dict() for x in layered.layers])
     resim = model_fit(report, cfg, m.kinematics) if cfg.resimulate and fit.success else None
     yield ImpactAnalysis(report, kin, resim)

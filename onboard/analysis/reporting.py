@@ -132,37 +132,6 @@ def grain_size(spikes: Spikes, soil_class: SoilClass, mass_kg: float,
     return d
 
 
-def phi_in_range(report: SoilReport, phi_range_deg: tuple[float, float], k0_rel: float
-                 ) -> SoilReport:
-    """A frictional soil's phi (deg) and its 90 % interval within ``phi_range_deg``, where the data
-    leave phi there. The trace fixes K0 tan(phi) only: K0 known to ``k0_rel`` (lognormal 1 sd)
-    leaves tan(phi) known to as much, 5 deg either way at 20 %, past the angles sands take. Where
-    that spread (or the interval) reaches into the range, the range bounds phi and its interval.
-    Where both lie wholly outside, the data outweigh the prior: kept. Other classes' reports are
-    returned as they are."""
-    phi, iv = report.phi_deg, report.intervals.get("phi_deg")
-    if report.soil_class is not SoilClass.FRICTIONAL or phi is None or not math.isfinite(phi):
-        return report
-    lo, hi = phi_range_deg
-    # the interval may be narrow where the fit ends on its own bound of phi (the K0 refit moves
-    # nothing there): K0's spread, taken exactly, is the least of it
-    t, k = math.tan(math.radians(min(max(phi, 0.0), 89.9))), Z90 * k0_rel
-    span = [math.degrees(math.atan(t * math.exp(-k))), math.degrees(math.atan(t * math.exp(k)))]
-    if iv is not None:
-        span = [min(span[0], iv[0]), max(span[1], iv[1])]
-    if span[1] < lo or span[0] > hi:
-        return report
-    intervals = dict(report.intervals)
-    if lo <= phi <= hi:
-        if iv is not None:
-            intervals["phi_deg"] = [max(iv[0], lo), min(iv[1], hi)]
-        return dataclasses.replace(report, intervals=intervals)
-    clipped = min(max(phi, lo), hi)
-    if iv is not None:
-        intervals["phi_deg"] = [min(max(span[0], lo), clipped), max(min(span[1], hi), clipped)]
-    return dataclasses.replace(report, phi_deg=clipped, intervals=intervals)
-
-
 def build_report(impact: Impact, m: MeasuredImpact, fit: InversionResult, cls: Classification,
             spikes: Spikes, flags: set[Flag], soil_a: FloatArray, cfg: AnalysisConfig) -> SoilReport:
     grainy = cls.soil_class in (SoilClass.GRAVEL, SoilClass.MIXED)
