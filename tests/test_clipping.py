@@ -62,6 +62,35 @@ def test_a_long_clip_on_a_2khz_logger_settles_between_the_fills() -> None:
     assert rep.penetration_depth_m == pytest.approx(tr.truth["penetration_depth_m"], rel=0.02)
 
 
+def test_a_model_the_pinned_samples_refute_cannot_say_what_was_hidden() -> None:
+    # a model reading under the rail where the ADC sat at it: the truth there lies beyond the
+    # rail, so the model's fill (nothing added) is no estimate, and its sd is the rail's own
+    t, true, raw = _peak(200.0)
+    runs = pinned_runs(raw, 200.0)
+    clip = fill_clipped(t, raw, runs)
+    i0, i1 = runs[0]
+    low = np.minimum(true, 180.0)  # under the rail across the whole run
+    got = refill(t, raw, clip, low, 0.25)
+    assert got.added_mps == 0.0
+    assert got.velocity_sd_mps == pytest.approx(clip.rail_sd_mps) and got.velocity_sd_mps > 0.0
+    hidden = float(np.sum(true[i0:i1] - 200.0)) * 1e-4
+    assert 1.645 * got.velocity_sd_mps > hidden  # the 90 % interval reaches the truth
+    # refuted on half the run: half the rail's sd, unless the added area says more
+    half = low.copy()
+    half[i0:i0 + (i1 - i0) // 2] = true[i0:i0 + (i1 - i0) // 2]
+    got = refill(t, raw, clip, half, 0.25)
+    share = (i1 - i0 - (i1 - i0) // 2) / (i1 - i0)
+    assert got.velocity_sd_mps == pytest.approx(max(0.25 * got.added_mps, share * clip.rail_sd_mps))
+
+
+def test_a_rail_stated_as_32768_codes_is_met_at_32767() -> None:
+    # a 16-bit reading tops at 32767 codes: a full scale given as 32768 of them is one code above
+    t, true, raw = _peak(200.0)
+    runs = pinned_runs(raw, 200.0)
+    assert pinned_runs(raw * 32767 / 32768, 200.0) == runs
+    assert pinned_runs(raw * 0.999, 200.0) == []  # 33 codes under: no rail
+
+
 def test_a_dip_just_under_the_rail_inside_a_pinned_run_is_the_runs() -> None:
     # an ADC that clips ahead of a digital anti-alias filter rings: one sample of an 11 ms run read
     # 17.96 g on an 18 g rail, and the run split in two (the second too short to count), leaving

@@ -37,7 +37,13 @@ class Clipping:
         parabola's cap). A fitted model's fill: its own sd."""
         if self.model_sd_mps is not None:
             return self.model_sd_mps
-        return max(self.added_mps, 0.5 * self.rail_area_mps)
+        return max(self.added_mps, self.rail_sd_mps)
+
+    @property
+    def rail_sd_mps(self) -> float:
+        """1 sd of the speed a pinned run hides where no model can say: half the area under the
+        rail (the peak above it may be as high again, or a parabola's cap)."""
+        return 0.5 * self.rail_area_mps
 
     @property
     def clipped(self) -> bool:
@@ -50,6 +56,9 @@ class Clipping:
         return m
 
 
+RAIL_CODES_SHARE = 2.0 / 32768.0
+
+
 def pinned_runs(raw: FloatArray, full_scale_mps2: float | None) -> list[tuple[int, int]]:
     """Runs of samples at the sensor's rail. With the full scale known (the wire's scale x 32767): at
     it. Without: three or more samples pinned at the maximum and entered by a jump of several
@@ -58,7 +67,8 @@ def pinned_runs(raw: FloatArray, full_scale_mps2: float | None) -> list[tuple[in
     if raw.size < 5:
         return []
     if full_scale_mps2 is not None:
-        at = np.abs(raw) >= full_scale_mps2 * (1 - 1e-6)
+        # within two codes of a 16-bit rail: a full scale stated as 32768 codes tops at 32767
+        at = np.abs(raw) >= full_scale_mps2 * (1.0 - RAIL_CODES_SHARE)
         return _runs(at | _near_rail_gaps(raw, at, full_scale_mps2), 1)
     hi = float(np.max(raw))
     if hi <= 0:
@@ -130,13 +140,23 @@ def refill(t_s: FloatArray, raw: FloatArray, clip: Clipping, model_raw: FloatArr
            sd_share: float) -> Clipping:
     """The pinned runs of ``raw`` (the reading as the ADC gave it) filled with ``model_raw`` (a
     fitted model's reading at the same samples, in the same units), never below the rail. The
-    fill's sd is ``sd_share`` of the area it adds above the rail."""
+    fill's sd is ``sd_share`` of the area it adds above the rail, and at least the rail's own
+    (:attr:`Clipping.rail_sd_mps`) times the share of pinned samples the model reads inside the
+    rail: a pinned sample's truth lies beyond it, so there the data refute the model, which then
+    cannot say what was hidden (a layered Mars sand pinned for 3.3 ms: the model read under the
+    rail throughout, added nothing, and the speed came out 13.6 % low inside +-2.7 %)."""
     a = clip.accel_mps2.copy()
     dt = float(np.median(np.diff(t_s))) if t_s.size > 2 else 0.0
     added = 0.0
+    inside = pinned = 0
     for i0, i1 in clip.runs:
         rail = raw[i0]
-        est = _beyond_rail(model_raw[i0:i1], rail)
+        seg = model_raw[i0:i1]
+        inside += int(np.sum(seg < rail) if rail > 0 else np.sum(seg > rail))
+        pinned += i1 - i0
+        est = _beyond_rail(seg, rail)
         a[i0:i1] = est
         added += float(np.sum(np.abs(est - rail))) * dt
-    return Clipping(clip.runs, a, added, clip.rail_area_mps, sd_share * added)
+    refuted = inside / pinned if pinned else 0.0
+    sd = max(sd_share * added, refuted * 0.5 * clip.rail_area_mps)
+    return Clipping(clip.runs, a, added, clip.rail_area_mps, sd)
