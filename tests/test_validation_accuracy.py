@@ -43,7 +43,7 @@ def test_main_set_meets_the_targets() -> None:
     # 97.5, 98.3, 97.5, 99.2, 98.3 %)
     assert s["class_accuracy"] >= 0.96, s["class_confusion"]
     # measured: v 0.11 %, z 0.24 %, rho_f 5.0 % / 0.02 %, sigma_c 1.7 %, phi 0.30 deg, grain 3.1 %,
-    # pooled coverage 96.0 %
+    # pooled coverage 96.2 %
     # (v and z read the gain off the quiet segments: exact here, so that only adds their noise)
     assert s["v_rel"] <= _limit(0.005, 0.0010)
     assert s["depth_rel"] <= _limit(0.005, 0.0025)
@@ -62,7 +62,7 @@ def test_main_set_meets_the_targets() -> None:
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
     assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
     # rho0 given: the intervals still carry mu's and K0's stated 20 % (exact here), so they
-    # cover more (measured 98.2 %); the issue's range is for rho0 unknown
+    # cover more (measured 98.3 %); the issue's range is for rho0 unknown
     assert s["coverage"]["given"]["pooled"]["coverage"] >= COVERAGE_RANGE[0]
 
 
@@ -71,7 +71,7 @@ def test_constants_off_by_their_uncertainty() -> None:
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
     # measured: class 98.3 %, v 0.68 %, z 0.67 %, rho_f 9.4 %, sigma_c 7.4 %, phi 2.7 deg,
-    # contact 98.3 %, pooled coverage 90.8 % (ten fresh draws: 86.7-93.1 %)
+    # contact 98.3 %, pooled coverage 90.9 % (ten fresh draws: 86.7-93.3 %)
     assert s["v_rel"] <= 0.01 and s["depth_rel"] <= 0.01
     assert s["rho_f_rel_unknown"] <= 0.20
     assert s["sigma_c_rel"] <= _limit(0.20, 0.074)
