@@ -158,3 +158,22 @@ def test_a_grainy_fit_that_explains_nothing_is_flagged(monkeypatch: pytest.Monke
     rep, _ = _report("777001-048")
     assert rep.soil_class == "gravel" and rep.fit_rms_g is not None and rep.fit_rms_g > 10.0
     assert "fit_poor" in rep.flags
+
+
+def test_a_gravel_whose_every_other_contact_went_unseen_is_no_mixed_soil() -> None:
+    # 8 of a 8.7 mm gravel's 54 contacts stand 5 noise rms clear: the close gaps between those
+    # seen are two spacings wide, 2.32 impulse diameters, which the split at 2 read as a
+    # matrix-supported mixed soil; a gravel's doubled spacing reaches 2 x 1.25 = 2.5 diameters
+    rep, truth = _report("777007-023")
+    assert truth["soil_class"] == "gravel" and truth["grain"]["n_visible"] == 8
+    assert rep.soil_class == "gravel"
+
+
+@pytest.mark.parametrize(("ratio", "cls"), [(1.0, SoilClass.GRAVEL), (2.5, SoilClass.GRAVEL),
+                                            (3.0, SoilClass.MIXED), (4.0, SoilClass.MIXED)])
+def test_the_spacing_splits_a_gravel_from_a_mixed_soil(ratio: float, cls: SoilClass) -> None:
+    fits = {StrengthLaw.FRICTIONAL: _fit(StrengthLaw.FRICTIONAL, 1000.0, 0.0),
+            StrengthLaw.COHESIVE: _fit(StrengthLaw.COHESIVE, 1020.0, 20000.0)}
+    three = Spikes(np.array([0.05, 0.08, 0.11]), np.full(3, 50.0), 10.0, 0.3)
+    got = classify(fits, three, 0.0, spacing_ratio=ratio)
+    assert got.soil_class is cls

@@ -39,8 +39,8 @@ def _limit(target: float, measured_median: float) -> float:
 def test_main_set_meets_the_targets() -> None:
     _, _, s = _run("main")
     assert s["n"] >= 100
-    # measured 98.3 % (ten fresh draws of the same distribution: 97.5, 99.2, 98.3, 95.0, 95.8,
-    # 97.5, 98.3, 97.5, 99.2, 98.3 %)
+    # measured 98.3 % (ten fresh draws of the same distribution: 98.3, 100, 97.5, 95.8, 98.3,
+    # 98.3, 100, 99.2, 99.2, 98.3 %)
     assert s["class_accuracy"] >= 0.96, s["class_confusion"]
     # measured: v 0.11 %, z 0.24 %, rho_f 5.0 % / 0.02 %, sigma_c 1.7 %, phi 0.30 deg, grain 3.1 %,
     # pooled coverage 96.2 %
@@ -70,7 +70,7 @@ def test_constants_off_by_their_uncertainty() -> None:
     """mu and K0 each off by a lognormal 20 % draw in the probe file, the gain by a normal 1 %."""
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
-    # measured: class 98.3 %, v 0.68 %, z 0.67 %, rho_f 9.4 %, sigma_c 7.4 %, phi 2.7 deg,
+    # measured: class 97.5 %, v 0.68 %, z 0.67 %, rho_f 9.4 %, sigma_c 7.4 %, phi 2.7 deg,
     # contact 98.3 %, pooled coverage 90.9 % (ten fresh draws: 86.7-93.3 %)
     assert s["v_rel"] <= 0.01 and s["depth_rel"] <= 0.01
     assert s["rho_f_rel_unknown"] <= 0.20

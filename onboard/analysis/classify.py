@@ -60,8 +60,10 @@ def _sigmoid(x: float) -> float:
 
 
 #: Contact spacing over the impulse diameter that separates a grain-supported gravel (about 1: grains
-#: touch) from a matrix-supported mixed soil (several diameters of matrix between grains).
-SPACING_RATIO_SPLIT = 2.0
+#: touch) from a matrix-supported mixed soil (several diameters of matrix between grains). A gravel
+#: whose every other contact stays under the noise reads its close gaps two spacings wide, up to
+#: 2 x 1.25 = 2.5 diameters; a mixed soil's grains lie 3 or more apart: the split between.
+SPACING_RATIO_SPLIT = 2.75
 
 
 #: A matrix whose frictional fit leaves this many times the cohesive fit's RMS is a clay's (its
