@@ -64,6 +64,11 @@ def _sigmoid(x: float) -> float:
 #: whose every other contact stays under the noise reads its close gaps two spacings wide, up to
 #: 2 x 1.25 = 2.5 diameters; a mixed soil's grains lie 3 or more apart: the split between.
 SPACING_RATIO_SPLIT = 2.75
+#: How sharply the spacing says gravel or mixed, per unit of log(ratio / split): the two lie close
+#: (2.5 and 3, a log step of 0.18), and at 3 the spacing of a mixed soil's grains is already clear
+#: (over thirteen main sets 2 of about 340 mixed soils read under 2.75): a mixed soil's median
+#: 3.8 reads 0.87, as it did about the split at 2 with half this slope.
+SPACING_EVIDENCE_SLOPE = 6.0
 
 
 #: A matrix whose frictional fit leaves this many times the cohesive fit's RMS is a clay's (its
@@ -106,7 +111,7 @@ def classify(fits: dict[StrengthLaw, InversionResult], spikes: Spikes,
         elif spacing_ratio is not None and spacing_ratio > 0:
             # a grain-supported gravel has a sand's smooth part; a mixed soil's matrix may have
             # cohesion and friction both (sandy clay, clayey sand): both are fitted
-            p_mixed = _sigmoid(3.0 * math.log(spacing_ratio / SPACING_RATIO_SPLIT))
+            p_mixed = _sigmoid(SPACING_EVIDENCE_SLOPE * math.log(spacing_ratio / SPACING_RATIO_SPLIT))
             cls = SoilClass.MIXED if p_mixed > 0.5 else SoilClass.GRAVEL
             conf = p_grain * max(p_mixed, 1 - p_mixed)
             if cls is SoilClass.GRAVEL and _clay_matrix(fr, co, min_sigma_c_pa):
