@@ -66,8 +66,8 @@ def _sigmoid(x: float) -> float:
 SPACING_RATIO_SPLIT = 2.75
 #: How sharply the spacing says gravel or mixed, per unit of log(ratio / split): the two lie close
 #: (2.5 and 3, a log step of 0.18), and at 3 the spacing of a mixed soil's grains is already clear
-#: (over thirteen main sets 2 of about 340 mixed soils read under 2.75): a mixed soil's median
-#: 3.8 reads 0.87, as it did about the split at 2 with half this slope.
+#: (over thirteen main sets 2 of the about 190 mixed soils on sand read under 2.75, at 2.07 and
+#: 2.15): a mixed soil's median 3.8 reads 0.87, as it did about the split at 2 with half this slope.
 SPACING_EVIDENCE_SLOPE = 6.0
 
 
