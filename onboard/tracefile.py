@@ -234,12 +234,12 @@ def _numbers(src: str | Path | IO[str], lines: list[int], rows: list[list[str]],
     out[:, 0] *= time_scale
     bad = np.flatnonzero(np.diff(out[:, 0]) <= 0)
     if bad.size:
-        rebuilt = _coarse_clock(out[:, 0])
-        if rebuilt is None:
+        coarse = _coarse_clock(out[:, 0])
+        if coarse is None:
             b = int(bad[0])
             raise TraceError(_where(src, f"line {lines[b + 1]}: time not increasing "
                                          f"({out[b, 0]} -> {out[b + 1, 0]})"))
-        tick = float(np.min(np.diff(out[:, 0])[np.diff(out[:, 0]) > 0]))
+        rebuilt, tick = coarse
         if notes is not None:
             notes.append(f"{bad.size} samples repeat the time before them (a clock ticking every "
                          f"{tick:g} s, coarser than the sampling): times rebuilt from the sample "
@@ -248,9 +248,10 @@ def _numbers(src: str | Path | IO[str], lines: list[int], rows: list[list[str]],
     return out
 
 
-def _coarse_clock(t: NDArray[np.float64]) -> NDArray[np.float64] | None:
+def _coarse_clock(t: NDArray[np.float64]) -> tuple[NDArray[np.float64], float] | None:
     """Times that repeat (never go back) from a clock coarser than the sampling: a steady rate
-    fitted to the sample count, where it stays within one tick of every stamp; else None."""
+    fitted to the sample count, where it stays within one tick of every stamp, and that tick (s);
+    else None."""
     d = np.diff(t)
     if np.any(d < 0) or not np.any(d > 0) or t.size < 10:
         return None
@@ -260,4 +261,4 @@ def _coarse_clock(t: NDArray[np.float64]) -> NDArray[np.float64] | None:
     fit = icpt + slope * k
     # the stamps truncate (or round) the true times: within a tick of a steady rate, or samples
     # were lost or the rate changed, and the stamps cannot be rebuilt
-    return fit if slope > 0 and float(np.max(np.abs(t - fit))) <= tick else None
+    return (fit, tick) if slope > 0 and float(np.max(np.abs(t - fit))) <= tick else None

@@ -61,9 +61,10 @@ RAIL_CODES_SHARE = 2.0 / 32768.0
 
 def pinned_runs(raw: FloatArray, full_scale_mps2: float | None) -> list[tuple[int, int]]:
     """Runs of samples at the sensor's rail. With the full scale known (the wire's scale x 32767): at
-    it. Without: three or more samples pinned at the maximum and entered by a jump of several
-    quantisation steps (a smooth peak sampled finely also repeats its top value, but creeps up to it).
-    A sample or two just under the rail between pinned ones belong to the run (_near_rail_gaps)."""
+    it, within two 16-bit codes (RAIL_CODES_SHARE). Without: three or more samples pinned at the
+    maximum and entered by a jump of several quantisation steps (a smooth peak sampled finely also
+    repeats its top value, but creeps up to it). A sample or two just under the rail between pinned
+    ones belong to the run (_near_rail_gaps)."""
     if raw.size < 5:
         return []
     if full_scale_mps2 is not None:
@@ -158,5 +159,5 @@ def refill(t_s: FloatArray, raw: FloatArray, clip: Clipping, model_raw: FloatArr
         a[i0:i1] = est
         added += float(np.sum(np.abs(est - rail))) * dt
     refuted = inside / pinned if pinned else 0.0
-    sd = max(sd_share * added, refuted * 0.5 * clip.rail_area_mps)
+    sd = max(sd_share * added, refuted * clip.rail_sd_mps)
     return Clipping(clip.runs, a, added, clip.rail_area_mps, sd)

@@ -16,6 +16,7 @@ import sys
 from types import FrameType
 from typing import Any
 
+from onboard.analysis.config import SAND_PHI_RANGE_DEG
 from onboard.errors import ConfigError, SoilprobeError
 from onboard.link.transport import UdpTransport
 from onboard.recorder import Recorder
@@ -59,7 +60,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate-k", type=float, help="its parameter K (default 1.0)")
     p.add_argument("--v-ref", type=float, help="its reference rate, m/s (default 0.02, CPT)")
     p.add_argument("--phi-range", metavar="LO,HI",
-                   help="friction angles a sand's phi is reported within, deg (default 27,45)")
+                   help="friction angles a sand's phi is reported within, deg (default "
+                        f"{SAND_PHI_RANGE_DEG[0]:g},{SAND_PHI_RANGE_DEG[1]:g})")
     p.add_argument("--unit-weight", type=float, metavar="KNM3",
                    help="overburden unit weight, kN/m^3 (default 6 water / 17 air)")
     p.add_argument("--buoyancy-share", type=float, help="buoyancy / weight in water (default 0)")
