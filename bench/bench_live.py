@@ -242,7 +242,8 @@ def bench_latency(n_drops: int, spacing_s: float = 1.6, v0: float = 5.0) -> dict
     transport.close()
     time.sleep(0.2)
     gcs.close()
-    rest = DetectorConfig().rest_window_s
+    # the rest the detector waits for after the stop: the window, then the rest it holds
+    rest = DetectorConfig().rest_window_s + DetectorConfig().rest_hold_s
     analysis = [float(x) / 1e3 for x in re.findall(r"\((\d+) ms after the impact closed\)", svc.stderr())]
     # each impact's first report (the preliminary one where the analysis sends one) is its latency
     first: dict[int, float] = {}
@@ -311,8 +312,9 @@ def main(argv: list[str] | None = None) -> int:
     if "c" not in skip:
         c = bench_latency(args.drops)
         rss.append(float(c["peak_rss_mb"]))  # type: ignore[arg-type]
-        print(f"(c) stop -> 1st report at the GCS, beyond the {float(c['rest_window_s']) * 1e3:.0f} ms rest "  # type: ignore[arg-type]
-              f"window, {c['reports']} full reports of {c['drops']} drops: p50 {c['p50_ms']:.1f} ms, "
+        rest_ms = float(c["rest_window_s"]) * 1e3  # type: ignore[arg-type]
+        print(f"(c) stop -> 1st report at the GCS, beyond the {rest_ms:.0f} ms of rest (window and "
+              f"hold), {c['reports']} full reports of {c['drops']} drops: p50 {c['p50_ms']:.1f} ms, "
               f"p95 {c['p95_ms']:.1f} ms, max {c['max_ms']:.1f} ms (goal p95 <= 50, every drop "
               f"reported) -> {'PASS' if _latency_ok(c) else 'FAIL'}", flush=True)
         if not _latency_ok(c):

@@ -88,6 +88,7 @@ BOUNDS: tuple[Bound, ...] = (
     Bound("free_fall_trigger_g", "", "g", 0.05, 1000.0, "as trigger_g, above a free-fall level"),
     Bound("rest_tol_g", "REST_TOL_G", "g", 0.01, 5.0, "rest band around +g: above the noise"),
     Bound("rest_window_s", "REST_WIN_S", "s", 0.005, 2.0, "rest that closes an impact"),
+    Bound("rest_hold_s", "REST_HOLD_S", "s", 0.0, 5.0, "rest kept after that window, while it lasts"),
     Bound("pre_s", "PRE_S", "s", 0.005, 5.0, "samples kept before the trigger"),
     Bound("max_impact_s", "MAX_IMP_S", "s", 0.05, 60.0, "impacts last ms to a few s"),
     Bound("slow_trigger_g", "", "g", 0.1, 1000.0,

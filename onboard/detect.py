@@ -46,6 +46,8 @@ class ImpactDetector:
         self._blocks: deque[tuple[FloatArray, FloatArray]] = deque()
         self._armed_at: float | None = None  # trigger time (s) of the impact being collected
         self._rest_since: float | None = None
+        # samples still to hold after the rest window that closes the impact (None: not holding)
+        self._hold_left: int | None = None
         self._level = math.nan  # quiet-stream level (m/s^2) before the trigger
         # the levels of the last few windows: a slow onset is measured from the lowest of them, as
         # the level may follow the first part of its rise
@@ -62,6 +64,12 @@ class ImpactDetector:
     def collecting(self) -> bool:
         """True while an impact is open (armed, not yet closed)."""
         return self._armed_at is not None
+
+    @property
+    def holding(self) -> bool:
+        """True while an impact at rest is held open (DetectorConfig.rest_hold_s): it is whole,
+        and :meth:`flush` closes it as rested."""
+        return self._hold_left is not None
 
     def push(self, t_s: FloatArray, accel_mps2: FloatArray) -> list[Impact]:
         """Append samples (sensor time, s; specific force, m/s^2). Returns the impacts that closed."""
@@ -100,7 +108,9 @@ class ImpactDetector:
 
     def flush(self) -> Impact | None:
         """Close the open impact, if any, as ``no_rest`` (the stream ended while it was moving)."""
-        return self._close(no_rest=True) if self._armed_at is not None else None
+        if self._armed_at is None:
+            return None
+        return self._close(no_rest=self._hold_left is None)
 
     # -- internals -------------------------------------------------------------------------------
 
@@ -118,6 +128,21 @@ class ImpactDetector:
         seg_t, seg_a = t[start:], a[start:]
         tol_sample, tol_mean, tol_trend = self._rest_tolerances()
         center = rest_center_mps2(g, self._level)
+        if self._hold_left is not None:
+            # the rest is held while it lasts, up to rest_hold_s, so the analysis sees more of it
+            # (a last slow creep at low gravity can pass the window for rest): until a knock or a
+            # lift, at twice the rest's sample tolerance (which noise does not reach over a hold
+            # many windows long; left out), or for rest_hold_s of samples (counted, not timed: the
+            # stream's time stamps must not move its last sample)
+            moved = np.flatnonzero(np.abs(seg_a - center) > 2.0 * tol_sample)
+            last = min(int(moved[0]) if moved.size else seg_t.size + 1, self._hold_left)
+            if last <= seg_t.size:
+                self._append(seg_t[:last], seg_a[:last])
+                out.append(self._close(no_rest=False))
+                return start + last
+            self._append(seg_t, seg_a)
+            self._hold_left -= seg_t.size
+            return t.size
         quiet = np.abs(seg_a - center) <= tol_sample
         n_win = self._rest_window_samples()
         idx = 0
@@ -136,6 +161,10 @@ class ImpactDetector:
             if end is not None:
                 end += idx
                 self._append(seg_t[:end], seg_a[:end])
+                if cfg.rest_hold_s > 0.0:
+                    self._hold_left = max(int(round(cfg.rest_hold_s * self._rate_hz)), 1) \
+                        if math.isfinite(self._rate_hz) else 1
+                    return start + end
                 out.append(self._close(no_rest=False))
                 return start + end
             if brk.size:
@@ -376,6 +405,7 @@ class ImpactDetector:
         self._next_id += 1
         self._armed_at = None
         self._rest_since = None
+        self._hold_left = None
         self._run_a, self._run_t = [], []
         # the rest segment is the new quiet level; keep it as pre-trigger history of the next impact
         self._blocks.clear()

@@ -21,12 +21,14 @@ class DetectorConfig:
     free_fall_trigger_g: float = 0.5  # above a free-fall level (about 0): only contact makes force
     pre_s: float = 0.08
     rest_window_s: float = 0.03
+    rest_hold_s: float = 0.3  # the rest kept past the window that closes an impact, while it lasts
     rest_tol_g: float = 0.25
     max_impact_s: float = 3.0
     slow_trigger_g: float = 1.0  # a whole level window this far above the level (0: off)
 
     def __post_init__(self) -> None:
         for name in ("gravity_mps2", "trigger_g", "free_fall_trigger_g", "pre_s", "rest_window_s",
+                     "rest_hold_s",
                      "rest_tol_g", "max_impact_s", "slow_trigger_g"):
             check(name, getattr(self, name))  # the physical bounds of onboard.bounds
 

@@ -43,6 +43,21 @@ def test_a_creep_in_the_rest_window_is_not_taken_for_bias() -> None:
     assert rep.soil_class == "frictional"
 
 
+def test_a_creep_past_the_rest_window_is_seen_in_the_rest_held_after_it() -> None:
+    # a sand on the Moon at 16.7 m/s: the last creep (4-7 m/s^2 over g on 1.5 g of noise) passed
+    # the detector's 30 ms window for rest 96 ms before the stop, and the record ended there: the
+    # depth came out 19 % short, outside its interval. The rest held after the window shows the
+    # step down to rest, 11 ms after the true stop
+    rep, truth = _report("777001-008")
+    # measured: +1.2 % and +10.9 % (the bias, from a rest whose mean reads 2.3 sd low, is
+    # 0.75 m/s^2 off over 0.27 s), inside the interval
+    assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.02)
+    assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.13)
+    lo, hi = rep.intervals["penetration_depth_m"]
+    assert lo <= truth["depth_m"] <= hi
+    assert rep.soil_class == "frictional"
+
+
 def test_a_clay_stop_is_no_grain() -> None:
     # where a clay's strength lets go the reading falls by 700 m/s^2 within the filter's smear;
     # the residual's running base, dragged down by the fall, raised a "pulse" 1 ms before the

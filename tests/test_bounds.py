@@ -85,7 +85,7 @@ def test_param_set_out_of_range_is_refused_with_the_old_value() -> None:
              ("RHO0_KGM3", 9000.0, "0 (unknown) or [100, 6000] kg/m^3"),
              ("TRIG_G", 5000.0, "[0.2, 1000] g"), ("REST_TOL_G", 0.001, "[0.01, 5] g"),
              ("REST_WIN_S", 5.0, "[0.005, 2] s"), ("PRE_S", 10.0, "[0.005, 5] s"),
-             ("MAX_IMP_S", 100.0, "[0.05, 60] s")]  # fmt: skip
+             ("MAX_IMP_S", 100.0, "[0.05, 60] s"), ("REST_HOLD_S", 6.0, "[0, 5] s")]  # fmt: skip
     assert {n for n, _, _ in cases} == set(BY_PARAM)
     for name, value, rng in cases:
         before = table.as_dict()

@@ -109,6 +109,11 @@ def test_the_impact_does_not_depend_on_how_the_stream_is_cut_into_blocks() -> No
             n = int(rng.choice([1, 115, 230, 1000]))
             got += det.push(tr.t_s[i:i + n], tr.accel_mps2[i:i + n])
             i += n
+        # the trace ends within the rest held after the stop: the end of the stream closes it
+        assert got == [] and det.collecting
+        last = det.flush()
+        assert last is not None and Flag.NO_REST not in last.flags
+        got.append(last)
         assert len(got) == len(ref) == 1
         a, b = got[0], ref[0]
         assert (a.i_contact, a.i_stop) == (b.i_contact, b.i_stop)
@@ -187,3 +192,49 @@ def test_a_rest_has_no_trend() -> None:
     assert rest_windows(ramp, 300, 9.81, 0.3, 0.49).size == 0
     assert rest_windows(ramp, 300, 9.81, 0.3).size == 1  # without the trend test it passed
     assert rest_windows(ramp[::-1].copy(), 300, 9.81, 0.3, 0.49).size == 1  # a falling reading: settling
+
+
+def _rest_then(tail_s: float, knock_at_s: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
+    """A drop into sand, then ``tail_s`` of rest (a 5 g knock at ``knock_at_s`` after the stop)."""
+    tr = synthesize(get_preset("frictional"), PROBE, 8.0, sensor=QUIET, seed=1, post_s=tail_s)  # PINNED
+    a = tr.accel_mps2.copy()
+    stop = float(tr.truth["t_stop_s"])
+    if knock_at_s is not None:
+        a[int(np.searchsorted(tr.t_s, stop + knock_at_s))] += 5.0 * 9.80665
+    return tr.t_s, a, stop
+
+
+def test_the_rest_is_held_after_the_window_for_rest_hold_s() -> None:
+    """The impact closes rest_hold_s of samples after its rest window, by push alone, with the
+    rest's start where the window found it; rest_hold_s = 0 closes at the window."""
+    t, a, stop = _rest_then(0.6)
+    rate = 1.0 / float(np.median(np.diff(t)))
+    at_once = DetectorConfig(rest_hold_s=0.0)
+    det = ImpactDetector(DetectorConfig())
+    (held,) = det.push(t, a)
+    assert not det.collecting
+    (short,) = detect_impacts(t, a, at_once)
+    assert (held.i_contact, held.i_stop) == (short.i_contact, short.i_stop)
+    assert abs(float(held.t_s[held.i_stop]) - stop) < 0.005 and not held.flags
+    # the record: the 30 ms window, then 0.3 s held, counted in samples
+    assert held.t_s.size - short.t_s.size == round(0.3 * rate)
+    np.testing.assert_array_equal(held.accel_mps2[:short.t_s.size], short.accel_mps2)
+
+
+def test_a_knock_ends_the_hold_and_is_left_out() -> None:
+    t, a, stop = _rest_then(0.6, knock_at_s=0.15)
+    (imp, *rest) = detect_impacts(t, a, DetectorConfig())
+    knock = int(np.searchsorted(t, stop + 0.15))
+    assert imp.t_s[-1] == t[knock - 1] and not imp.flags
+    # the knock is an event of its own, triggered at once (the analysis leaves it out: no drop)
+    (knocked,) = rest
+    assert knocked.t_s[knocked.i_contact] == t[knock]
+
+
+def test_a_stream_ending_in_the_hold_closes_as_rested() -> None:
+    t, a, _ = _rest_then(0.15)
+    det = ImpactDetector(DetectorConfig())
+    assert det.push(t, a) == [] and det.holding
+    imp = det.flush()
+    assert imp is not None and Flag.NO_REST not in imp.flags and imp.t_s[-1] == t[-1]
+    assert not det.collecting and det.flush() is None

@@ -313,7 +313,7 @@ def test_recording_failure_keeps_reporting_and_goes_critical(tmp_path: Path) -> 
         rig.step(1.0)
         rig.drop("frictional")
         rig.step_until(lambda: rig.loop.stats.recording_failures > 0, time.monotonic() + 20)
-        got = rig.at_gcs()
+        got = rig.collect_full(1, time.monotonic() + 20)  # the report is not held back by it
         assert len(Rig.full_reports(got)) == 1
         assert any(m.get_type() == "STATUSTEXT" and m.text.startswith("recording failed")
                    for m in got)  # fmt: skip

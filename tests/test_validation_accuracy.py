@@ -39,26 +39,26 @@ def _limit(target: float, measured_median: float) -> float:
 def test_main_set_meets_the_targets() -> None:
     _, _, s = _run("main")
     assert s["n"] >= 100
-    # measured 98.3 % (ten fresh draws of the same distribution: 98.3, 100, 97.5, 95.8, 98.3,
-    # 98.3, 100, 99.2, 99.2, 98.3 %)
+    # measured 98.3 % (twelve fresh draws of the same distribution: 98.3, 100, 96.7, 96.7, 98.3,
+    # 97.5, 100, 98.3, 99.2, 98.3, 95.8, 99.2 %)
     assert s["class_accuracy"] >= 0.96, s["class_confusion"]
-    # measured: v 0.11 %, z 0.24 %, rho_f 5.0 % / 0.02 %, sigma_c 1.7 %, phi 0.30 deg, grain 3.1 %,
-    # pooled coverage 96.2 %
+    # measured: v 0.11 %, z 0.21 %, rho_f 5.1 % / 0.02 %, sigma_c 1.5 %, phi 0.31 deg, grain 3.7 %,
+    # pooled coverage 97.8 % (96.2 % before the detector held the rest: the depth's outliers went)
     # (v and z read the gain off the quiet segments: exact here, so that only adds their noise)
     assert s["v_rel"] <= _limit(0.005, 0.0010)
-    assert s["depth_rel"] <= _limit(0.005, 0.0025)
-    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.050)
+    assert s["depth_rel"] <= _limit(0.005, 0.0021)
+    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.051)
     assert s["rho_f_rel_given"] <= _limit(0.02, 0.0002)
-    assert s["sigma_c_rel"] <= _limit(0.10, 0.017)
-    assert s["phi_abs_deg"] <= _limit(2.0, 0.30)
-    assert s["grain_rel"] <= _limit(0.15, 0.031)
-    # measured 1.000 (ten fresh draws: 98.3-100 %, 99.5 % of the 1320 drops of all eleven)
+    assert s["sigma_c_rel"] <= _limit(0.10, 0.015)
+    assert s["phi_abs_deg"] <= _limit(2.0, 0.31)
+    assert s["grain_rel"] <= _limit(0.15, 0.037)
+    # measured 1.000 (twelve fresh draws: 97.5-100 %, 99.6 % of the 1560 drops of all thirteen)
     assert s["contact_within_tol"] >= 0.975
     # the contact's own 90 % interval (the fit's sd, the constants' refits, the unknown filter's
-    # delay): measured 100 % of the truths, median width 1.15 tolerances (ten fresh draws:
-    # 98.3-100 %, 1.02-1.13)
+    # delay): measured 100 % of the truths, median width 1.07 tolerances (ten fresh draws:
+    # 98.3-100 %, 1.02-1.13, before the rest was held)
     assert s["contact_interval_coverage"] >= 0.90
-    assert s["contact_interval_width_tol"] <= 2.0 * 1.15
+    assert s["contact_interval_width_tol"] <= 2.0 * 1.07
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
     assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
     # rho0 given: the intervals still carry mu's and K0's stated 20 % (exact here), so they
@@ -70,17 +70,17 @@ def test_constants_off_by_their_uncertainty() -> None:
     """mu and K0 each off by a lognormal 20 % draw in the probe file, the gain by a normal 1 %."""
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
-    # measured: class 97.5 %, v 0.68 %, z 0.67 %, rho_f 9.4 %, sigma_c 7.4 %, phi 2.7 deg,
-    # contact 98.3 %, pooled coverage 90.9 % (ten fresh draws: 86.7-93.3 %)
+    # measured: class 96.7 %, v 0.58 %, z 0.50 %, rho_f 9.3 %, sigma_c 7.5 %, phi 2.6 deg,
+    # contact 97.5 %, pooled coverage 91.0 % (twelve fresh draws: 86.8-94.7 %)
     assert s["v_rel"] <= 0.01 and s["depth_rel"] <= 0.01
     assert s["rho_f_rel_unknown"] <= 0.20
-    assert s["sigma_c_rel"] <= _limit(0.20, 0.074)
+    assert s["sigma_c_rel"] <= _limit(0.20, 0.075)
     # (a sand's phi held within 27-45 deg: 3.6 deg without; ten fresh draws 2.0-4.4, 2.0-5.6 without)
     assert s["phi_abs_deg"] <= 5.0
     assert s["contact_within_tol"] >= 0.95
-    # measured 97.5 % of the truths in the contact's interval, median width 1.17 tolerances
+    # measured 97.5 % of the truths in the contact's interval, median width 1.18 tolerances
     assert s["contact_interval_coverage"] >= 0.90
-    assert s["contact_interval_width_tol"] <= 2.0 * 1.17
+    assert s["contact_interval_width_tol"] <= 2.0 * 1.18
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
     assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
 
@@ -96,9 +96,9 @@ def test_the_sensor_envelope_edges() -> None:
     for r in results:
         rep = r.get("unknown") or {}
         assert "no_rest" not in rep.get("flags", []) and rep.get("impact_velocity_mps"), r["id"]
-    # measured: contact 97.9 %, v 1.48 %, z 1.25 %, v's 90 % interval holds 73 % of the truths
+    # measured: contact 100 %, v 1.47 %, z 1.24 %, v's 90 % interval holds 79 % of the truths
     assert s["contact_within_tol"] >= 0.95
-    assert s["contact_interval_coverage"] >= 0.85  # measured 93.8 %
+    assert s["contact_interval_coverage"] >= 0.85  # measured 95.8 %
     assert s["v_rel"] <= 0.018 and s["depth_rel"] <= 0.016
     assert s["coverage"]["unknown"]["impact_velocity_mps"]["coverage"] >= 0.70
 

@@ -29,6 +29,7 @@ from onboard.analysis.quiet_gain import (
     rest_reads_low,
 )
 from onboard.analysis.result import Kinematics
+from onboard.detect_config import WATER_REST_WINDOW_S
 from onboard.impact import Flag, Impact
 from onboard.units import G0_MPS2
 
@@ -60,7 +61,7 @@ class MeasuredImpact:
     contact_sd_s: float = 0.0  # 1 sd of the contact time from the onset fit
     bias_sd_mps2: float = 0.0  # 1 sd of the bias estimate
     scale_sd: float = 0.0  # 1 sd of the gain (relative) after the quiet segments' calibration
-    integration_s: float = 0.0  # contact to the end of the record: what the velocity integrates
+    integration_s: float = 0.0  # contact to where the velocity integrates back from
     noise_corr_samples: float = 1.0  # the noise's correlation length (samples): 1 + 2 sum of rho
 
 
@@ -70,7 +71,11 @@ def sample_interval_s(t_s: FloatArray, default_s: float = 1e-4) -> float:
     return float(np.median(np.diff(t_s))) if t_s.size > 2 else default_s
 
 
-def _correlation_samples(x: FloatArray, max_lag: int = 40) -> float:
+#: The longest lag the noise's correlation is summed over (samples).
+CORR_MAX_LAG = 40
+
+
+def _correlation_samples(x: FloatArray, max_lag: int = CORR_MAX_LAG) -> float:
     """1 + 2 x the sum of the autocorrelation up to its first non-positive lag: how many samples of
     band-limited (anti-aliased) noise count as one independent sample."""
     if x.size < 4 * max_lag:
@@ -105,33 +110,51 @@ def _descent_of(pre_raw: FloatArray, g: float) -> Descent:
     return Descent.UNKNOWN
 
 
-def _first_stop(t: FloatArray, raw: FloatArray, i_trig: int, i_stop: int,
-                descent_reads_g: bool = True) -> int:
-    """The stop from a first velocity, integrated back from the end against the level of the last
-    half of the detector's rest window (what rest reads, whatever the bias and the gain): where it
-    first reaches 0 after the trigger. The detector's rest start can come early when the last
-    braking is weak (low gravity), which would put braking samples into the rest; it is moved
-    only where the speed left there stands clear of that speed's noise."""
-    n_rest = raw.size - i_stop
-    if n_rest < 20 or not descent_reads_g:
+#: The detector's rest start is moved where the samples after it step down from a last braking to
+#: the rest's level by this many sd of the step (the largest of a whole record's trial steps: pure
+#: noise reaches 3.5 sd about one time in a thousand).
+STOP_STEP_SD = 4.0
+#: The least rest left after a moved stop (s, and at least MIN_REST_SAMPLES).
+MIN_REST_S, MIN_REST_SAMPLES = 0.005, 20
+#: The rest the speed is integrated back from (s past the stop): the rest's integrated noise
+#: enters the speed, so no more of it than the detector's window in air, and under water its whole
+#: bias-giving window.
+REST_INTEGRATED_S = 0.03
+
+
+def _integration_end(n: int, i_stop: int, dt: float, water: bool, no_rest: bool) -> int:
+    """The sample the speed integrates back from, of ``n``: REST_INTEGRATED_S (WATER_REST_WINDOW_S
+    under water) past the stop, or the record's end. Counted in samples of ``dt`` (s), not timed:
+    the stream's time stamps must not move it."""
+    if no_rest:
+        return n - 1
+    span = WATER_REST_WINDOW_S if water else REST_INTEGRATED_S
+    return min(i_stop + int(round(span / dt)), n - 1)
+
+
+def _first_stop(t: FloatArray, raw: FloatArray, i_stop: int, descent_reads_g: bool = True) -> int:
+    """The rest's start: the detector's, or later where the samples after it step down (the
+    likeliest single step in level, and a clear one) from a last braking to what rest reads,
+    whatever the bias and the gain. The detector's rest start comes early where the last braking
+    is weak (low gravity, or a noisy sensor), which would put braking samples into the rest."""
+    x = raw[i_stop:]
+    n = x.size
+    dt = float(t[-1] - t[i_stop]) / max(n - 1, 1)
+    m = max(MIN_REST_SAMPLES, int(MIN_REST_S / dt)) if dt > 0 else MIN_REST_SAMPLES
+    if n < 2 * m or not descent_reads_g:
         # under water the descent need not read +g and the bias rests on the rest alone, which a
         # preliminary speed would need first: the detector's rest window is the rest
         return i_stop
-    tail = raw[i_stop + n_rest // 2:]
-    cum = cumulative_trapezoid(raw - float(np.mean(tail)), t, initial=0.0)
-    v = cum[-1] - cum
-    after = np.flatnonzero(v[i_trig:] <= 0.0)
-    j = max(i_trig + int(after[0]), i_stop) if after.size else i_stop
-    if j > i_stop:
-        noise = robust_std(tail)
-        dt = float(t[-1] - t[i_stop]) / (n_rest - 1)
-        # the reference level's error over the rest, and the rest's own integrated noise
-        # (band-limited: about two samples per independent one)
-        sd = math.hypot(noise * math.sqrt(2.0 / tail.size) * float(t[-1] - t[i_stop]),
-                        noise * dt * math.sqrt(2.0 * n_rest))
-        if v[i_stop] < 2.0 * sd:
-            return i_stop
-    return j
+    cs = np.cumsum(x)
+    k = np.arange(1, n - m + 1)
+    step = cs[k - 1] / k - (cs[-1] - cs[k - 1]) / (n - k)  # braking reads more than rest
+    # the step over its sd (band-limited noise: about two samples per independent one)
+    score = step * np.sqrt(k * (n - k) / n)
+    best = int(np.argmax(score))
+    noise = robust_std(x[n // 2:])
+    if noise <= 0 or score[best] < STOP_STEP_SD * noise * math.sqrt(2.0):
+        return i_stop
+    return i_stop + int(k[best])
 
 
 def _after_release(x: FloatArray, dt: float, g: float) -> FloatArray:
@@ -194,12 +217,15 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     if descent_reads_g:
         # ... and after the release where it hung within them (it read +g there, not 0)
         pre_raw = _after_release(pre_raw, dt, g)
-    i_stop = _first_stop(t, raw, i_trig, i_stop, descent_reads_g)
+    i_stop = _first_stop(t, raw, i_stop, descent_reads_g)
     rest_raw = raw[i_stop + int(0.003 / dt):] if Flag.NO_REST not in flags else raw[:0]
     pre_med = float(np.median(pre_raw)) if pre_raw.size else math.nan
     rest_mean = float(np.mean(rest_raw)) if rest_raw.size >= 10 else math.nan
     descent = _descent_of(pre_raw, g)
-    corr = _correlation_samples(rest_raw if rest_raw.size > pre_raw.size else pre_raw)
+    # the noise's correlation from the free fall where it is long enough: the rest, held past the
+    # stop, may still hold the last creep's slow trend
+    corr = _correlation_samples(pre_raw if pre_raw.size >= 4 * CORR_MAX_LAG
+                                or pre_raw.size >= rest_raw.size else rest_raw)
     scale, scale_sd = 1.0, gain_sd
     n_quiet = pre_raw.size + rest_raw.size
     tilted = False
@@ -239,8 +265,9 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     noise = robust_std(quiet_c)
 
     # Velocity backwards from rest; positive down. dv/dt = g - a.
+    i_end = _integration_end(t.size, i_stop, dt, not descent_reads_g, Flag.NO_REST in flags)
     cum = cumulative_trapezoid(a - g, t, initial=0.0)
-    v = cum[-1] - cum  # v(t) = integral_t^end (a - g) dt'
+    v = cum[i_end] - cum  # v(t) = integral from t to t[i_end] of (a - g) dt'
     if tilted:  # still from the rest's start on: the speed integrates back from there
         v = cum[i_rest] - cum
         v[i_rest:] = 0.0
@@ -281,7 +308,7 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
         # what the bias's own error integrates to by the end of the record, the probe has stopped
         n_q = pre_raw.size + rest_raw.size
         sd_b = noise * math.sqrt(corr / n_q) if n_q else 0.0
-        v_at = v - 3.0 * sd_b * (float(t[-1]) - t)
+        v_at = v - 3.0 * sd_b * (float(t[i_end]) - t)
     after = np.flatnonzero(v_at[peak_i:] <= 0.0)
     if after.size:
         j = peak_i + int(after[0])
@@ -319,6 +346,6 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
         flags=frozenset(flags),
         contact_sd_s=t_c_sd,
         bias_sd_mps2=bias_sd,
-        integration_s=float(t[-1]) - t_c,
+        integration_s=float(t[i_end]) - t_c,
         noise_corr_samples=corr,
     )

@@ -129,7 +129,8 @@ _SERVICE_KEYS = {"system_id", "component_id", "probe_bind", "gcs", "gcs_bind", "
                  "key_file", "require_signed_samples", "source", "sensor_id", "probe_file",
                  "exit_after_impacts", "duration_s", "reorder_window", "probe_system_id",
                  "probe_component_id", "sensor_ranges"}  # fmt: skip
-_DETECTOR_KEYS = {"trigger_g", "pre_s", "rest_window_s", "rest_tol_g", "max_impact_s"}
+_DETECTOR_KEYS = {"trigger_g", "pre_s", "rest_window_s", "rest_tol_g", "max_impact_s",
+                  "rest_hold_s"}
 _IMU_KEYS = {"rate_hz", "axis", "instance", "sign", "scale_mps2", "batch_len"}
 _ANALYSIS_KEYS = {"gravity_mps2", "rho0_kgm3", "profile_step_m", "medium", "rho_w_kgm3", "n_kt",
                   "rate_law", "rate_k", "v_ref_mps", "unit_weight_knm3", "buoyancy_share", "phi_range_deg"}

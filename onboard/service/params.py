@@ -46,6 +46,7 @@ PARAMS = (
     ParamSpec("IMU_AXIS", "HIGHRES_IMU axis: 0 x, 1 y, 2 z"),
     ParamSpec("IMU_SIGN", "HIGHRES_IMU sign: +1 or -1"),
     ParamSpec("IMU_INST", "HIGHRES_IMU instance (id), 0 = IMU1"),
+    ParamSpec("REST_HOLD_S", "rest held after the rest window, while it lasts, s"),
 )
 NAMES = tuple(p.name for p in PARAMS)
 _AXES = ("x", "y", "z")
@@ -86,7 +87,7 @@ def settings_to_values(s: Settings) -> dict[str, float]:
         "GRAVITY": s.gravity_mps2, "RHO0_KGM3": s.rho0_kgm3 or 0.0, "TRIG_G": d.trigger_g,
         "REST_TOL_G": d.rest_tol_g, "REST_WIN_S": d.rest_window_s, "PRE_S": d.pre_s,
         "MAX_IMP_S": d.max_impact_s, "IMU_AXIS": float(_AXES.index(imu.axis)),
-        "IMU_SIGN": imu.sign, "IMU_INST": float(imu.instance),
+        "IMU_SIGN": imu.sign, "IMU_INST": float(imu.instance), "REST_HOLD_S": d.rest_hold_s,
     }  # fmt: skip
     return {k: float(v) for k, v in values.items()}
 
@@ -107,7 +108,7 @@ def values_to_settings(v: dict[str, float], imu_base: ImuConfig, probe_base: Pro
     try:
         det = DetectorConfig(gravity_mps2=g, trigger_g=v["TRIG_G"], pre_s=v["PRE_S"],
                              rest_window_s=v["REST_WIN_S"], rest_tol_g=v["REST_TOL_G"],
-                             max_impact_s=v["MAX_IMP_S"])  # fmt: skip
+                             max_impact_s=v["MAX_IMP_S"], rest_hold_s=v["REST_HOLD_S"])  # fmt: skip
     except ConfigError as e:
         raise ConfigError(_DETECTOR_FIELD.get(e.field, e.field), f"{e.field}: {e.message}") from None
     axis, inst = v["IMU_AXIS"], v["IMU_INST"]
@@ -129,7 +130,7 @@ _PROBE_FIELD = {"mass_kg": "PRB_MASS_KG", "diameter_m": "PRB_DIAM_M",
                 "friction_coefficient": "PRB_MU", "k0": "PRB_K0"}  # fmt: skip
 _DETECTOR_FIELD = {"gravity_mps2": "GRAVITY", "trigger_g": "TRIG_G", "pre_s": "PRE_S",
                    "rest_window_s": "REST_WIN_S", "rest_tol_g": "REST_TOL_G",
-                   "max_impact_s": "MAX_IMP_S"}  # fmt: skip
+                   "max_impact_s": "MAX_IMP_S", "rest_hold_s": "REST_HOLD_S"}  # fmt: skip
 _IMU_FIELD = {"sign": "IMU_SIGN", "instance": "IMU_INST", "axis": "IMU_AXIS"}
 
 

@@ -35,6 +35,9 @@ RING_BATCHES = 4096
 #: Batches of each further range held per would-be probe while the identity is learned (the
 #: identity's 10 batches in a row, with room for reordering).
 _HELD_RANGE_BATCHES = 64
+#: An impact at rest, its rest held (DetectorConfig.rest_hold_s), is closed when no samples have
+#: come for this long (service clock, s): a replay or a board that stops streaming at rest.
+HOLD_SILENCE_S = 0.25
 _TIME_RESYNC = int(dialect.SOILPROBE_BATCH_FLAGS_TIME_RESYNC)
 
 
@@ -73,6 +76,7 @@ class SampleStream:
         self._detector_stale = False
         self._pending: list[SampleBatch] = []  # released by ingest, not yet fed to the detector
         self._last_t = -np.inf
+        self._fed_at = -np.inf  # service clock (s) of the last samples fed to the detector
         self._next_impact_id = 1
 
     @property
@@ -229,11 +233,16 @@ class SampleStream:
 
     def poll(self, now: float) -> list[ClosedImpact]:
         """Feed the detector with the batches released since the last poll (those behind a gap
-        held too long included); returns the impacts they closed."""
+        held too long included); returns the impacts they closed, and the one at rest whose
+        stream has gone silent (HOLD_SILENCE_S): the rest held after the stop needs no more."""
         released, self._pending = self._pending + self.ingest.poll(now), []
         for ingest in self._range_ingests.values():
             released += ingest.poll(now)
-        return self.feed(released, now)
+        out = self.feed(released, now)
+        if not out and self.detector.holding and now - self._fed_at >= HOLD_SILENCE_S:
+            out = self._closed(self.detector.flush(), self._since if self._since is not None else now)
+            self._since = None
+        return out
 
     def _new_range_ingests(self) -> dict[int, Ingest]:
         """An ingest for every range but the first (``self.ingest``), sharing its counters."""
@@ -290,18 +299,19 @@ class SampleStream:
         t, a = batches_to_arrays(batches) if self.merger is None else self._merged(batches)
         if t.size == 0:  # ranges: waiting for another range's samples of the same time
             return []
+        out: list[ClosedImpact] = []
         if t[0] <= self._last_t:  # the stream restarted its clock: a fresh detector
             self.notes.append((logging.WARNING, f"sample time went back {self._last_t - t[0]:.3f} s: "
                                                 "restarting detection"))  # fmt: skip
+            if self.detector.holding:  # an impact at rest is whole: it is reported
+                out += self._closed(self.detector.flush(), self._since if self._since is not None else now)
             self.detector = ImpactDetector(self.settings.detector, self._next_impact_id)
             self._since = None
         self._last_t = float(t[-1])
+        self._fed_at = now
         since = self._since if self._since is not None else now
-        out: list[ClosedImpact] = []
         for imp in self.detector.push(t, a):
-            self._next_impact_id = imp.impact_id + 1
-            ranges = self.merger.snapshot() if self.merger is not None else None
-            out.append(ClosedImpact(imp, self._covering(imp), since, ranges))
+            out += self._closed(imp, since)
             since = now  # a second impact in one block started after the first closed
         if not self.detector.collecting:
             self._since = None
@@ -311,6 +321,14 @@ class SampleStream:
             self.detector.config = self.settings.detector
             self._detector_stale = False
         return out
+
+    def _closed(self, imp: Impact | None, since: float) -> list[ClosedImpact]:
+        """A closed impact (none: []) with the batches covering it, collected since ``since``."""
+        if imp is None:
+            return []
+        self._next_impact_id = imp.impact_id + 1
+        ranges = self.merger.snapshot() if self.merger is not None else None
+        return [ClosedImpact(imp, self._covering(imp), since, ranges)]
 
     def _covering(self, imp: Impact) -> tuple[SampleBatch, ...]:
         t0, t1 = float(imp.t_s[0]), float(imp.t_s[-1])
