@@ -6,7 +6,7 @@
     measured in this run, until the service falls behind or loses samples),
 (c) latency from the probe's stop (the board's true t_stop, board time mapped to wall time; the
     board runs in this process so the mapping is exact) to the report arriving at a GCS socket,
-    p50/p95 over many drops, minus the detector's rest window,
+    p50/p95 over many drops, minus the detector's rest window and hold,
 (d) the service process's peak RSS (VmHWM).
 
     .venv/bin/python bench/bench_live.py [--seconds-a 20] [--drops 20] [--skip a,b,c]
