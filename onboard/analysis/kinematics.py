@@ -23,6 +23,7 @@ from onboard.analysis.level_change import last_level_start
 from onboard.analysis.onset import robust_onset
 from onboard.analysis.order_stats import median, robust_std
 from onboard.analysis.quiet_gain import (
+    GAIN_FLOOR,
     calibrated_gain,
     quiet_difference,
     rest_reads_high,
@@ -114,6 +115,8 @@ def _descent_of(pre_raw: FloatArray, g: float) -> Descent:
 #: the rest's level by this many sd of the step (the largest of a whole record's trial steps: pure
 #: noise reaches 3.5 sd about one time in a thousand).
 STOP_STEP_SD = 4.0
+#: ... and the samples before the step read this many sd above what rest reads after a free fall.
+BRAKING_SD = 2.0
 #: The least rest left after a moved stop (s, and at least MIN_REST_SAMPLES).
 MIN_REST_S, MIN_REST_SAMPLES = 0.005, 20
 #: The rest the speed is integrated back from (s past the stop): the rest's integrated noise
@@ -132,11 +135,15 @@ def _integration_end(n: int, i_stop: int, dt: float, water: bool, no_rest: bool)
     return min(i_stop + int(round(span / dt)), n - 1)
 
 
-def _first_stop(t: FloatArray, raw: FloatArray, i_stop: int, descent_reads_g: bool = True) -> int:
+def _first_stop(t: FloatArray, raw: FloatArray, i_stop: int, descent_reads_g: bool = True,
+                rest_ref: tuple[float, float] | None = None) -> int:
     """The rest's start: the detector's, or later where the samples after it step down (the
     likeliest single step in level, and a clear one) from a last braking to what rest reads,
     whatever the bias and the gain. The detector's rest start comes early where the last braking
-    is weak (low gravity, or a noisy sensor), which would put braking samples into the rest."""
+    is weak (low gravity, or a noisy sensor), which would put braking samples into the rest.
+    ``rest_ref``: what rest reads after a free fall (its level plus g, m/s^2) and its 1 sd; the
+    samples before the step must read clearly above it too (braking), not the rest before a
+    probe tilts or is lifted (whose reading steps down as well)."""
     x = raw[i_stop:]
     n = x.size
     dt = float(t[-1] - t[i_stop]) / max(n - 1, 1)
@@ -154,7 +161,34 @@ def _first_stop(t: FloatArray, raw: FloatArray, i_stop: int, descent_reads_g: bo
     noise = robust_std(x[n // 2:])
     if noise <= 0 or score[best] < STOP_STEP_SD * noise * math.sqrt(2.0):
         return i_stop
-    return i_stop + int(k[best])
+    kb = int(k[best])
+    if rest_ref is not None:
+        above = float(cs[kb - 1]) / kb - rest_ref[0]
+        if above < BRAKING_SD * math.hypot(noise * math.sqrt(2.0 / kb), rest_ref[1]):
+            return i_stop
+    return i_stop + kb
+
+
+#: The rest's level is followed in windows of this many seconds: it ends, for the bias, at the first
+#: window whose mean leaves the first's by STEADY_SD sd of that difference (a lift, a tilt).
+STEADY_WINDOW_S, STEADY_SD = 0.03, 4.0
+
+
+def _steady_end(x: FloatArray, dt: float, corr: float) -> int:
+    """How many of the rest's samples ``x`` (from its start) keep its first window's level: the
+    held rest may end in a lift or a tilt the detector's sample bound lets through. ``corr``: how
+    many samples of the noise count as one independent one."""
+    w = max(int(round(STEADY_WINDOW_S / dt)), 10)
+    if x.size < 2 * w:
+        return x.size
+    first = x[:w]
+    ref, noise = float(np.mean(first)), robust_std(first)
+    tol = STEADY_SD * noise * math.sqrt(2.0 * corr / w)  # two windows' means' difference
+    for i in range(w, x.size - w + 1, w):
+        if abs(float(np.mean(x[i:i + w])) - ref) > tol:
+            # the change may have begun within the window before, short of its tolerance
+            return max(i - w, w)
+    return x.size
 
 
 def _after_release(x: FloatArray, dt: float, g: float) -> FloatArray:
@@ -217,15 +251,24 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     if descent_reads_g:
         # ... and after the release where it hung within them (it read +g there, not 0)
         pre_raw = _after_release(pre_raw, dt, g)
-    i_stop = _first_stop(t, raw, i_stop, descent_reads_g)
-    rest_raw = raw[i_stop + int(0.003 / dt):] if Flag.NO_REST not in flags else raw[:0]
+    descent = _descent_of(pre_raw, g)
+    rest_ref = None
+    if descent is Descent.FREE_FALL and pre_raw.size >= 10:
+        # after a free fall rest reads its level plus g (the gain as stated, and its floor)
+        ref_sd = math.hypot(robust_std(pre_raw) * math.sqrt(2.0 / pre_raw.size),
+                            g * math.hypot(gain_sd, GAIN_FLOOR))
+        rest_ref = (float(np.mean(pre_raw)) + g, ref_sd)
+    i_stop = _first_stop(t, raw, i_stop, descent_reads_g, rest_ref)
+    i_rest = i_stop + int(0.003 / dt) if Flag.NO_REST not in flags else raw.size
+    # the noise's correlation from the free fall where it is long enough: the rest, held past the
+    # stop, may end in a lift or a tilt
+    long_pre = pre_raw.size >= 4 * CORR_MAX_LAG or pre_raw.size >= raw.size - i_rest
+    corr = _correlation_samples(pre_raw) if long_pre else 2.0
+    rest_raw = raw[i_rest:i_rest + _steady_end(raw[i_rest:], dt, corr)]
+    if not long_pre:
+        corr = _correlation_samples(rest_raw if rest_raw.size > pre_raw.size else pre_raw)
     pre_med = float(np.median(pre_raw)) if pre_raw.size else math.nan
     rest_mean = float(np.mean(rest_raw)) if rest_raw.size >= 10 else math.nan
-    descent = _descent_of(pre_raw, g)
-    # the noise's correlation from the free fall where it is long enough: the rest, held past the
-    # stop, may still hold the last creep's slow trend
-    corr = _correlation_samples(pre_raw if pre_raw.size >= 4 * CORR_MAX_LAG
-                                or pre_raw.size >= rest_raw.size else rest_raw)
     scale, scale_sd = 1.0, gain_sd
     n_quiet = pre_raw.size + rest_raw.size
     tilted = False
@@ -258,10 +301,10 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
         bias = rest_mean - g if math.isfinite(rest_mean) else 0.0
         pre_level = pre_med if math.isfinite(pre_med) else 0.0
     a = (raw - bias) / scale
-    i_rest = raw.size - rest_raw.size
     # a tilted rest is still at its own level, not at +g
     rest_level = (rest_mean - bias) / scale if tilted else g
-    quiet_c = np.concatenate([(pre_raw - bias) / scale - pre_level, a[i_rest:] - rest_level])
+    quiet_c = np.concatenate([(pre_raw - bias) / scale - pre_level,
+                              a[i_rest:i_rest + rest_raw.size] - rest_level])
     noise = robust_std(quiet_c)
 
     # Velocity backwards from rest; positive down. dv/dt = g - a.
