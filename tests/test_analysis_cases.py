@@ -58,6 +58,17 @@ def test_a_creep_past_the_rest_window_is_seen_in_the_rest_held_after_it() -> Non
     assert rep.soil_class == "frictional"
 
 
+def test_an_onset_its_own_sd_does_not_place_gives_way_to_the_sharper_one() -> None:
+    # a clipped lunar gravel at 17 m/s whose first grain comes 0.38 ms after contact: on the onset
+    # window the robust fit took a contact 1.7 ms early, with a 1 sd of 0.58 ms (12 samples); the
+    # twice as long window places it to 7 us, and the contact came out 1.5 ms early
+    rep, truth = _report("777005-040")
+    dt = 1.0 / truth["sensor"]["fs_hz"]
+    # measured: 0.014 ms early (0.3 samples)
+    assert abs(rep.t_contact_s - truth["t_contact_s"]) <= max(1e-4, 2.0 * dt)
+    assert rep.soil_class == "gravel"
+
+
 def test_a_clay_stop_is_no_grain() -> None:
     # where a clay's strength lets go the reading falls by 700 m/s^2 within the filter's smear;
     # the residual's running base, dragged down by the fall, raised a "pulse" 1 ms before the

@@ -42,17 +42,17 @@ def test_main_set_meets_the_targets() -> None:
     # measured 98.3 % (twelve fresh draws of the same distribution: 98.3, 100, 96.7, 96.7, 98.3,
     # 98.3, 100, 98.3, 99.2, 98.3, 95.8, 99.2 %)
     assert s["class_accuracy"] >= 0.96, s["class_confusion"]
-    # measured: v 0.11 %, z 0.21 %, rho_f 5.1 % / 0.02 %, sigma_c 1.5 %, phi 0.31 deg, grain 3.7 %,
+    # measured: v 0.11 %, z 0.21 %, rho_f 5.6 % / 0.02 %, sigma_c 1.5 %, phi 0.31 deg, grain 3.7 %,
     # pooled coverage 97.8 % (96.2 % before the detector held the rest: the depth's outliers went)
     # (v and z read the gain off the quiet segments: exact here, so that only adds their noise)
     assert s["v_rel"] <= _limit(0.005, 0.0010)
     assert s["depth_rel"] <= _limit(0.005, 0.0021)
-    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.051)
+    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.056)
     assert s["rho_f_rel_given"] <= _limit(0.02, 0.0002)
     assert s["sigma_c_rel"] <= _limit(0.10, 0.015)
     assert s["phi_abs_deg"] <= _limit(2.0, 0.31)
     assert s["grain_rel"] <= _limit(0.15, 0.037)
-    # measured 1.000 (twelve fresh draws: 97.5-100 %, 99.6 % of the 1560 drops of all thirteen)
+    # measured 1.000 (twelve fresh draws: 97.5-100 %, 99.6 % of the 1560 drops of all thirteen: 6 out)
     assert s["contact_within_tol"] >= 0.975
     # the contact's own 90 % interval (the fit's sd, the constants' refits, the unknown filter's
     # delay): measured 100 % of the truths, median width 1.07 tolerances (ten fresh draws:

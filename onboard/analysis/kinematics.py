@@ -169,6 +169,8 @@ def _first_stop(t: FloatArray, raw: FloatArray, i_stop: int, descent_reads_g: bo
     return i_stop + kb
 
 
+#: An onset fit whose contact's own 1 sd spans more than this many samples does not place it.
+ONSET_VAGUE_SAMPLES = 5.0
 #: The rest's level is followed in windows of this many seconds: it ends, for the bias, at the first
 #: window whose mean leaves the first's by STEADY_SD sd of that difference (a lift, a tilt).
 STEADY_WINDOW_S, STEADY_SD = 0.03, 4.0
@@ -325,11 +327,14 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     # the smooth onset, grain spikes left out of its fit
     onset = robust_onset(t, a, pre_level, t_lo, t_trig, t_end, max(pre_noise, 1e-9)) \
         if contact is None else (contact[0], 0.0, contact[1])
-    if onset is None:
-        # a grain's pulse took most of the window's rise: twice the window leaves more smooth
-        # rise to fit around it (the cone is still entering)
+    if onset is None or (contact is None and onset[2] > ONSET_VAGUE_SAMPLES * dt):
+        # a grain's pulse took most of the window's rise (or left an onset that its own sd does
+        # not place): twice the window leaves more smooth rise to fit around it (the cone is still
+        # entering); the sharper of the two onsets stands
         t_end2 = max(t_on + 0.8 * burial_s, t_trig + 10 * dt)
-        onset = robust_onset(t, a, pre_level, t_lo, t_trig, t_end2, max(pre_noise, 1e-9))
+        wider = robust_onset(t, a, pre_level, t_lo, t_trig, t_end2, max(pre_noise, 1e-9))
+        if onset is None or (wider is not None and wider[2] < onset[2]):
+            onset = wider
     if onset is not None:
         t_c, _, t_c_sd = onset
     else:
