@@ -5,8 +5,9 @@ before it (about 0 in free fall, about +g hanging, resting or in a steady descen
 quiet-level window (~20 ms) stands ``slow_trigger_g`` above that level (a slow onset that never
 jumps: a drop through water into soft mud, whose reading rises over tens of ms to a few g; a knock
 is too short to hold it), and closed once the probe has rested (specific force within
-``rest_tol_g`` of +g) for ``rest_window_s``. The Impact holds
-``pre_s`` of samples before the trigger and the rest window after the stop.
+``rest_tol_g`` of +g) for ``rest_window_s`` and that rest has been held for ``rest_hold_s`` more
+(or until a knock ends it). The Impact holds ``pre_s`` of samples before the trigger and the rest
+window and the held rest after the stop.
 """
 
 from __future__ import annotations
@@ -34,7 +35,8 @@ class ImpactDetector:
     """Feed blocks with :meth:`push`; complete impacts come back as they close.
 
     Holds a bounded history (``pre_s`` and three level windows, or at most ``max_impact_s`` plus
-    the rest window, and the block being taken), so memory stays fixed whatever the stream does.
+    the rest window and its hold, and the block being taken), so memory stays fixed whatever the
+    stream does.
     """
 
     def __init__(self, config: DetectorConfig, first_impact_id: int = 1, bulk: bool = True) -> None:
