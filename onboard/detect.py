@@ -50,6 +50,8 @@ class ImpactDetector:
         self._rest_since: float | None = None
         # samples still to hold after the rest window that closes the impact (None: not holding)
         self._hold_left: int | None = None
+        # the held rest's last value and how many samples in a row have read it exactly
+        self._same_value, self._same_run = math.nan, 0
         self._level = math.nan  # quiet-stream level (m/s^2) before the trigger
         # the levels of the last few windows: a slow onset is measured from the lowest of them, as
         # the level may follow the first part of its rise
@@ -138,6 +140,11 @@ class ImpactDetector:
             # stream's time stamps must not move its last sample)
             moved = np.flatnonzero(np.abs(seg_a - center) > 2.0 * tol_sample)
             last = min(int(moved[0]) if moved.size else seg_t.size + 1, self._hold_left)
+            stuck = self._stuck_from(seg_a[:min(last, seg_t.size)])
+            if stuck is not None:  # a reading that stopped varying is no rest: left out
+                if stuck < 0:
+                    self._drop_last(-stuck)
+                last = max(stuck, 0)
             if last <= seg_t.size:
                 self._append(seg_t[:last], seg_a[:last])
                 out.append(self._close(no_rest=False))
@@ -166,6 +173,7 @@ class ImpactDetector:
                 if cfg.rest_hold_s > 0.0:
                     self._hold_left = max(int(round(cfg.rest_hold_s * self._rate_hz)), 1) \
                         if math.isfinite(self._rate_hz) else 1
+                    self._same_value, self._same_run = math.nan, 0
                     return start + end
                 out.append(self._close(no_rest=False))
                 return start + end
@@ -324,6 +332,35 @@ class ImpactDetector:
     def _trigger_mps2(self) -> float:
         return self.config.trigger_mps2(self._level, self._noise)
 
+    def _stuck_from(self, x: FloatArray) -> int | None:
+        """Where, in the held rest's next samples ``x``, a reading that has stopped varying began
+        (STUCK_SAMPLES equal values in a row on a sensor whose quiet stream showed noise: a stuck
+        sensor, or a replay's padding of exact +g), as an index into ``x`` (negative: that many
+        samples back, already in the record); None if none. Keeps the run going into the next
+        block."""
+        if x.size == 0 or not self._noise > 0:
+            return None
+        same = np.empty(x.size, dtype=bool)
+        same[0] = x[0] == self._same_value
+        same[1:] = x[1:] == x[:-1]
+        idx = np.arange(x.size)
+        began = np.maximum.accumulate(np.where(same, -1, idx))  # where the run at each sample began
+        run = np.where(began >= 0, idx - began + 1, idx + 1 + self._same_run)
+        hit = np.flatnonzero(run >= STUCK_SAMPLES)
+        if hit.size:
+            return int(hit[0]) - STUCK_SAMPLES + 1
+        self._same_value, self._same_run = float(x[-1]), int(run[-1])
+        return None
+
+    def _drop_last(self, n: int) -> None:
+        """Take the history's last ``n`` samples off (a stuck run found after they were kept)."""
+        while n > 0 and self._blocks:
+            bt, ba = self._blocks.pop()
+            if bt.size > n:
+                self._blocks.append((bt[:-n], ba[:-n]))
+                return
+            n -= bt.size
+
     def _append(self, t: FloatArray, a: FloatArray) -> None:
         if t.size:
             self._blocks.append((t.copy(), a.copy()))
@@ -420,6 +457,9 @@ class ImpactDetector:
         return imp
 
 
+#: This many equal readings in a row, on a sensor whose quiet stream showed noise, are no rest: the
+#: held rest ends where they began (a stuck sensor; a replay's padding of exact +g between files).
+STUCK_SAMPLES = 32
 #: A slow onset is measured from the lowest level of this many windows (~100 ms) before it.
 SLOW_BASE_WINDOWS = 5
 #: Whole level windows a quiet block must hold to take their figures at once (fewer: one by one).

@@ -238,3 +238,21 @@ def test_a_stream_ending_in_the_hold_closes_as_rested() -> None:
     imp = det.flush()
     assert imp is not None and Flag.NO_REST not in imp.flags and imp.t_s[-1] == t[-1]
     assert not det.collecting and det.flush() is None
+
+
+@pytest.mark.parametrize("block", [7, 40, 115, 4096])
+def test_a_reading_that_stops_varying_ends_the_hold_where_it_began(block: int) -> None:
+    """A replay pads the stream with exact +g after a file (a stuck sensor reads alike): no rest
+    of the drop, so the held rest ends where the equal readings began, however the stream is
+    cut (runs that span blocks included)."""
+    t, a, stop = _rest_then(0.6)
+    end = int(np.searchsorted(t, stop + 0.1))
+    a = a.copy()
+    a[end:] = 9.81  # exact, no noise
+    det = ImpactDetector(DetectorConfig())
+    got = []
+    for i in range(0, t.size, block):
+        got += det.push(t[i:i + block], a[i:i + block])
+    (imp,) = got
+    assert imp.t_s[-1] == t[end - 1] and not imp.flags
+    np.testing.assert_array_equal(imp.accel_mps2[-5:], a[end - 5:end])
