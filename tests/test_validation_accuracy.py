@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from validation.metrics import COVERAGE_RANGE, score
@@ -39,11 +40,12 @@ def _limit(target: float, measured_median: float) -> float:
 def test_main_set_meets_the_targets() -> None:
     _, _, s = _run("main")
     assert s["n"] >= 100
-    # measured 98.3 % (twelve fresh draws of the same distribution: 98.3, 100, 96.7, 96.7, 98.3,
+    # measured 97.5 % (a mixed soil's two grains under the share of a stop no longer late; twelve
+    # fresh draws of the same distribution: 98.3, 100, 96.7, 96.7, 98.3,
     # 98.3, 100, 98.3, 99.2, 98.3, 95.8, 99.2 %)
     assert s["class_accuracy"] >= 0.96, s["class_confusion"]
     # measured: v 0.11 %, z 0.21 %, rho_f 5.6 % / 0.02 %, sigma_c 1.5 %, phi 0.31 deg, grain 3.7 %,
-    # pooled coverage 97.8 % (96.2 % before the detector held the rest: the depth's outliers went)
+    # pooled coverage 97.7 % (96.2 % before the detector held the rest: the depth's outliers went)
     # (v and z read the gain off the quiet segments: exact here, so that only adds their noise)
     assert s["v_rel"] <= _limit(0.005, 0.0010)
     assert s["depth_rel"] <= _limit(0.005, 0.0021)
@@ -66,11 +68,24 @@ def test_main_set_meets_the_targets() -> None:
     assert s["coverage"]["given"]["pooled"]["coverage"] >= COVERAGE_RANGE[0]
 
 
+def test_main_set_stops_where_the_probe_stops() -> None:
+    """The duration (contact to stop): the speed integrated back over the rest hovers about 0, and
+    taking the stop where it first reached exactly 0 put a third of the stops 5-30 ms late."""
+    results, truths, _ = _run("main")
+    err = np.array([r["unknown"]["duration_s"] - truths[r["id"]]["duration_s"] for r in results
+                    if (r.get("unknown") or {}).get("duration_s") is not None])
+    assert err.size >= 100
+    # measured: median |error| 0.17 ms, 5 of 120 over 5 ms, none over 20 ms (0.50 ms, 40 and 16
+    # before)
+    assert float(np.median(np.abs(err))) <= 2.0 * 0.17e-3
+    assert int(np.sum(np.abs(err) > 5e-3)) <= 10 and int(np.sum(np.abs(err) > 20e-3)) <= 2
+
+
 def test_constants_off_by_their_uncertainty() -> None:
     """mu and K0 each off by a lognormal 20 % draw in the probe file, the gain by a normal 1 %."""
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
-    # measured: class 96.7 %, v 0.58 %, z 0.50 %, rho_f 9.3 %, sigma_c 7.5 %, phi 2.6 deg,
+    # measured: class 95.8 %, v 0.58 %, z 0.52 %, rho_f 9.3 %, sigma_c 7.5 %, phi 2.6 deg,
     # contact 97.5 %, pooled coverage 91.0 % (twelve fresh draws: 86.8-94.7 %)
     assert s["v_rel"] <= 0.01 and s["depth_rel"] <= 0.01
     assert s["rho_f_rel_unknown"] <= 0.20

@@ -169,6 +169,9 @@ def _first_stop(t: FloatArray, raw: FloatArray, i_stop: int, descent_reads_g: bo
     return i_stop + kb
 
 
+#: The probe has stopped where the speed left is within this many sd of the noise that the speed,
+#: integrated back over the rest, carries there.
+STOP_SPEED_SD = 2.0
 #: An onset fit whose contact's own 1 sd spans more than this many samples does not place it.
 ONSET_VAGUE_SAMPLES = 5.0
 #: The rest's level is followed in windows of this many seconds: it ends, for the bias, at the first
@@ -350,13 +353,19 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     # stop: first zero crossing of v after the peak speed loss
     i_c = int(np.searchsorted(t, t_c))
     peak_i = i_c + int(np.argmax(a[i_c:i_stop + 1])) if i_stop > i_c else i_c
-    v_at = v
+    n_q = pre_raw.size + rest_raw.size
+    sd_b = noise * math.sqrt(corr / n_q) if n_q else 0.0
     if not descent_reads_g:
         # under water the bias comes from little quiet: where the speed left is within 3 sd of
         # what the bias's own error integrates to by the end of the record, the probe has stopped
-        n_q = pre_raw.size + rest_raw.size
-        sd_b = noise * math.sqrt(corr / n_q) if n_q else 0.0
         v_at = v - 3.0 * sd_b * (float(t[i_end]) - t)
+    else:
+        # the speed integrated back over the rest hovers about 0 (its noise, the bias's error):
+        # where what is left is within STOP_SPEED_SD sd of that, the probe has stopped
+        n_back = np.clip(i_end - np.arange(t.size), 0, None)
+        sd_v = np.hypot(sd_b * np.clip(float(t[i_end]) - t, 0.0, None),
+                        noise * dt * np.sqrt(corr * n_back))
+        v_at = v - STOP_SPEED_SD * sd_v
     after = np.flatnonzero(v_at[peak_i:] <= 0.0)
     if after.size:
         j = peak_i + int(after[0])
