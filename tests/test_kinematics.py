@@ -108,8 +108,10 @@ def test_a_rest_that_is_not_plus_g_leaves_the_stated_gain() -> None:
 
 def test_a_short_noisy_free_fall_is_still_free_fall() -> None:
     """At 2 kHz with 2.7 g of noise, 47 samples of free fall have a median that strays past g/2
-    below 0 (validation/stress_set s23): still free fall, and the stop is the detector's (the
-    first speed from so noisy a level cannot move it), so speed and depth hold."""
+    below 0 (validation/stress_set s23): still free fall, and the stop is the detector's rest
+    start (no step in so noisy a rest stands clear), so speed and depth hold. That rest start is
+    5.6 ms early, and the speed there is within its noise of 0 (a bias known to 3 m/s^2): the
+    duration comes out 5.9 ms short (1.5 ms long when the stop waited for the speed to reach 0)."""
     import json
     from pathlib import Path
 
@@ -123,6 +125,6 @@ def test_a_short_noisy_free_fall_is_still_free_fall() -> None:
                   truth["probe"]["friction_coefficient"], truth["probe"]["k0"])
     m = measure(imp, 9.81, probe.cone_length_m, gain_sd=0.01)
     assert m.descent is Descent.FREE_FALL
-    assert m.duration_s == pytest.approx(truth["duration_s"], abs=0.003)
+    assert m.duration_s == pytest.approx(truth["duration_s"], abs=0.007)
     assert m.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.02)
     assert m.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.03)

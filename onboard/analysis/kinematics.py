@@ -361,10 +361,12 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
         v_at = v - 3.0 * sd_b * (float(t[i_end]) - t)
     else:
         # the speed integrated back over the rest hovers about 0 (its noise, the bias's error):
-        # where what is left is within STOP_SPEED_SD sd of that, the probe has stopped
+        # in the rest, where what is left is within STOP_SPEED_SD sd of that, the probe has
+        # stopped (before it, where the last braking may be slow, only at 0)
         n_back = np.clip(i_end - np.arange(t.size), 0, None)
         sd_v = np.hypot(sd_b * np.clip(float(t[i_end]) - t, 0.0, None),
                         noise * dt * np.sqrt(corr * n_back))
+        sd_v[:i_stop] = 0.0
         v_at = v - STOP_SPEED_SD * sd_v
     after = np.flatnonzero(v_at[peak_i:] <= 0.0)
     if after.size:
