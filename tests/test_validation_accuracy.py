@@ -75,10 +75,10 @@ def test_main_set_stops_where_the_probe_stops() -> None:
     err = np.array([r["unknown"]["duration_s"] - truths[r["id"]]["duration_s"] for r in results
                     if (r.get("unknown") or {}).get("duration_s") is not None])
     assert err.size >= 100
-    # measured: median |error| 0.17 ms, 5 of 120 over 5 ms, none over 20 ms (0.50 ms, 40 and 16
+    # measured: median |error| 0.07 ms, 1 of 120 over 5 ms, none over 20 ms (0.50 ms, 40 and 16
     # before)
-    assert float(np.median(np.abs(err))) <= 2.0 * 0.17e-3
-    assert int(np.sum(np.abs(err) > 5e-3)) <= 10 and int(np.sum(np.abs(err) > 20e-3)) <= 2
+    assert float(np.median(np.abs(err))) <= 2.0 * 0.07e-3
+    assert int(np.sum(np.abs(err) > 5e-3)) <= 3 and int(np.sum(np.abs(err) > 20e-3)) <= 1
 
 
 def test_constants_off_by_their_uncertainty() -> None:
