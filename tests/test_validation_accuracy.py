@@ -111,7 +111,7 @@ def test_the_sensor_envelope_edges() -> None:
     for r in results:
         rep = r.get("unknown") or {}
         assert "no_rest" not in rep.get("flags", []) and rep.get("impact_velocity_mps"), r["id"]
-    # measured: contact 100 %, v 1.47 %, z 1.24 %, v's 90 % interval holds 79 % of the truths
+    # measured: contact 100 %, v 1.47 %, z 1.22 %, v's 90 % interval holds 79 % of the truths
     assert s["contact_within_tol"] >= 0.95
     assert s["contact_interval_coverage"] >= 0.85  # measured 95.8 %
     assert s["v_rel"] <= 0.018 and s["depth_rel"] <= 0.016
