@@ -67,6 +67,28 @@ def start_collector_and_service(work: Path, count: int, log: Path, life_s: float
     return collector, service, probe_port
 
 
+def replay_into_service(work: Path, csv: Path, life_s: float, service_args: tuple[str, ...],
+                        replay_args: tuple[str, ...] = ()) -> list[dict[str, Any]]:
+    """``sim_sitl replay`` of ``csv`` into an ``onboard run`` (``service_args``), with a ground
+    station logging one report: the reports it logged, once replay and station ended cleanly."""
+    log = work / "live.jsonl"
+    children = []
+    try:
+        collector, service, probe_port = start_collector_and_service(
+            work, 1, log, life_s, *service_args, "--duration", f"{life_s:.0f}")
+        children += [collector, service]
+        replay = Child("replay", ["sim_sitl", "replay", str(csv), "--target", f"{HOST}:{probe_port}",
+                                  *replay_args], work)  # fmt: skip
+        children.append(replay)
+        for c in (replay, collector):
+            end = c.finish(life_s)
+            assert end.clean, end.describe()
+    finally:
+        for c in children:
+            c.stop()
+    return read_jsonl(log)
+
+
 def run_chain(work: Path, schedule: str, n_drops: int, timeout_s: float = 40.0,
               board_args: tuple[str, ...] = (), service_args: tuple[str, ...] = ()) -> ChainRun:  # fmt: skip
     """Board with ``--schedule`` -> service -> ground station (``--count n_drops``); every child is

@@ -14,12 +14,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from live_chain import HOST, REPO, read_jsonl, start_collector_and_service
+from live_chain import REPO, replay_into_service
 
 from onboard.tracefile import write_trace_csv
 from onboard.units import G0_MPS2
 from sim_sitl.bluedrop_log import DropSpec, bluedrop_probe_toml, synthesize_drop
-from sim_sitl.procs import Child
 from sim_sitl.replay import DEFAULT_CSV_LSB_MPS2
 
 RATE_HZ = 2000.0
@@ -65,23 +64,9 @@ def test_replayed_live_report_equals_offline_analysis(tmp_path: Path) -> None:
     assert len(offline) == 1, [(r["t_contact_s"], r["impact_velocity_mps"]) for r in offline]
     assert offline[0]["soil_class"] in ("cohesive", "mixed")
 
-    log = tmp_path / "live.jsonl"
-    children = []
-    try:
-        collector, service, probe_port = start_collector_and_service(
-            tmp_path, 1, log, 90.0, "--probe", str(probe), "--no-recordings",
-            "--exit-after-impacts", "2", "--duration", "90", *FIELD_FLAGS)
-        children += [collector, service]
-        replay = Child("replay", ["sim_sitl", "replay", str(csv), "--target", f"{HOST}:{probe_port}",
-                                  "--speed", "4"], tmp_path)  # fmt: skip
-        children.append(replay)
-        for c in (replay, collector):
-            end = c.finish(90.0)
-            assert end.clean, end.describe()
-    finally:
-        for c in children:
-            c.stop()
-    (live,) = read_jsonl(log)
+    (live,) = replay_into_service(tmp_path, csv, 90.0, (
+        "--probe", str(probe), "--no-recordings", "--exit-after-impacts", "2", *FIELD_FLAGS),
+        ("--speed", "4"))
     off = offline[0]
     assert live["soil_class"] == off["soil_class"]
     assert sorted(live["flags"]) == sorted(off["flags"])

@@ -12,10 +12,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from live_chain import HOST, REPO, read_jsonl, start_collector_and_service
+from live_chain import REPO, replay_into_service
 
 from onboard.tracefile import read_trace_csv, write_trace_csv
-from sim_sitl.procs import Child
 from sim_sitl.replay import DEFAULT_CSV_LSB_MPS2
 
 DROP = REPO / "validation" / "set" / "005"  # a clay on Earth, 63 g at its peak, 20 kHz
@@ -34,23 +33,8 @@ def test_a_replay_ending_in_the_held_rest_is_reported_as_analyze_reports_it(tmp_
     (off,) = json.loads(out.stdout)["impacts"]
     assert "no_rest" not in off["flags"] and off["soil_class"] == "cohesive"
 
-    log = tmp_path / "live.jsonl"
-    children = []
-    try:
-        collector, service, probe_port = start_collector_and_service(
-            tmp_path, 1, log, 60.0, "--probe", str(probe), "--no-recordings",
-            "--exit-after-impacts", "1", "--duration", "60")
-        children += [collector, service]
-        replay = Child("replay", ["sim_sitl", "replay", str(csv), "--target", f"{HOST}:{probe_port}"],
-                       tmp_path)
-        children.append(replay)
-        for c in (replay, collector):
-            end = c.finish(60.0)
-            assert end.clean, end.describe()
-    finally:
-        for c in children:
-            c.stop()
-    (live,) = read_jsonl(log)
+    (live,) = replay_into_service(tmp_path, csv, 60.0, ("--probe", str(probe), "--no-recordings",
+                                                        "--exit-after-impacts", "1"))
     assert live["soil_class"] == off["soil_class"] and sorted(live["flags"]) == sorted(off["flags"])
     assert abs(live["t_contact_s"] - off["t_contact_s"]) < 2e-6
     for key in ("impact_velocity_mps", "penetration_depth_m", "duration_s", "rho_f_kgm3",
