@@ -24,7 +24,7 @@ from onboard.detect_levels import count_missing as count_missing
 from onboard.detect_levels import median as _median
 from onboard.detect_levels import split_noise as _split_noise
 from onboard.detect_levels import window_stats
-from onboard.detect_rest import rest_center_mps2, rest_tolerances, rest_windows
+from onboard.detect_rest import rest_center_mps2, rest_tolerances, rest_windows, stuck_start
 from onboard.impact import Flag, Impact
 from onboard.units import G0_MPS2
 
@@ -340,17 +340,8 @@ class ImpactDetector:
         block."""
         if x.size == 0 or not self._noise > 0:
             return None
-        same = np.empty(x.size, dtype=bool)
-        same[0] = x[0] == self._same_value
-        same[1:] = x[1:] == x[:-1]
-        idx = np.arange(x.size)
-        began = np.maximum.accumulate(np.where(same, -1, idx))  # where the run at each sample began
-        run = np.where(began >= 0, idx - began + 1, idx + 1 + self._same_run)
-        hit = np.flatnonzero(run >= STUCK_SAMPLES)
-        if hit.size:
-            return int(hit[0]) - STUCK_SAMPLES + 1
-        self._same_value, self._same_run = float(x[-1]), int(run[-1])
-        return None
+        began, self._same_value, self._same_run = stuck_start(x, self._same_value, self._same_run)
+        return began
 
     def _drop_last(self, n: int) -> None:
         """Take the history's last ``n`` samples off (a stuck run found after they were kept)."""
@@ -457,9 +448,6 @@ class ImpactDetector:
         return imp
 
 
-#: This many equal readings in a row, on a sensor whose quiet stream showed noise, are no rest: the
-#: held rest ends where they began (a stuck sensor; a replay's padding of exact +g between files).
-STUCK_SAMPLES = 32
 #: A slow onset is measured from the lowest level of this many windows (~100 ms) before it.
 SLOW_BASE_WINDOWS = 5
 #: Whole level windows a quiet block must hold to take their figures at once (fewer: one by one).

@@ -79,3 +79,24 @@ def rest_windows(run_a: FloatArray, n_win: int, center_mps2: float, tol_mean_mps
     # one-sided: a slide reads ever more as the layer strengthens; a probe settling, rocking or
     # toppling over (its axial reading falls as cos tilt) is no slide
     return np.flatnonzero((np.abs(means) <= tol_mean_mps2) & (second - first <= tol_trend_mps2))
+
+
+#: This many equal readings in a row, on a sensor whose quiet stream showed noise, are no rest: the
+#: held rest ends where they began (a stuck sensor; a replay's padding of exact +g between files).
+STUCK_SAMPLES = 32
+
+
+def stuck_start(x: FloatArray, prev_value: float, prev_run: int) -> tuple[int | None, float, int]:
+    """Where, in the next samples ``x`` of a run-length count carried over from earlier ones
+    (``prev_value`` read ``prev_run`` times in a row just before), STUCK_SAMPLES equal readings in a
+    row began: an index into ``x``, negative for that many samples before it, or None. With the
+    last value and its run length, to carry into the next samples."""
+    same = np.empty(x.size, dtype=bool)
+    same[0] = x[0] == prev_value
+    same[1:] = x[1:] == x[:-1]
+    idx = np.arange(x.size)
+    began = np.maximum.accumulate(np.where(same, -1, idx))  # where the run at each sample began
+    run = np.where(began >= 0, idx - began + 1, idx + 1 + prev_run)
+    hit = np.flatnonzero(run >= STUCK_SAMPLES)
+    start = int(hit[0]) - STUCK_SAMPLES + 1 if hit.size else None
+    return start, float(x[-1]), int(run[-1])

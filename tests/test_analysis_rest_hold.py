@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from onboard.analysis.kinematics import _first_stop, _steady_end
 from onboard.analysis.pipeline import AnalysisConfig, analyze_trace
+from onboard.analysis.rest_stop import first_stop, steady_end
 from onboard.configfiles import load_probe
 from onboard.tracefile import read_trace_csv
 
@@ -32,10 +32,10 @@ def _creep_then_rest(creep_mps2: float, creep_s: float, rest_s: float, seed: int
 
 def test_a_creep_that_passed_for_rest_is_followed_to_its_step_down() -> None:
     t, a = _creep_then_rest(4.0, 0.15, 0.2)
-    j = _first_stop(t, a, 0, rest_ref=(G, 0.05))
+    j = first_stop(t, a, 0, rest_ref=(G, 0.05))
     assert abs(t[j] - 0.15) < 0.01
     # without the free fall's level too (a steady descent)
-    assert abs(t[_first_stop(t, a, 0)] - 0.15) < 0.01
+    assert abs(t[first_stop(t, a, 0)] - 0.15) < 0.01
 
 
 def test_a_rest_that_steps_down_later_is_no_creep() -> None:
@@ -43,22 +43,22 @@ def test_a_rest_that_steps_down_later_is_no_creep() -> None:
     # a clear step down, but before it the probe read what rest reads after the free fall
     t, a = _creep_then_rest(0.0, 0.15, 0.2, noise_g=0.05)
     a[t >= 0.15] -= 0.6
-    assert abs(t[_first_stop(t, a, 0)] - 0.15) < 0.01  # the step alone: it would move there
-    assert _first_stop(t, a, 0, rest_ref=(G, 0.02)) == 0
+    assert abs(t[first_stop(t, a, 0)] - 0.15) < 0.01  # the step alone: it would move there
+    assert first_stop(t, a, 0, rest_ref=(G, 0.02)) == 0
     # and pure noise is no step
     t, a = _creep_then_rest(0.0, 0.0, 0.35, seed=2)
-    assert _first_stop(t, a, 0) == 0
+    assert first_stop(t, a, 0) == 0
 
 
 def test_the_bias_comes_from_the_rest_before_a_lift() -> None:
     rng = np.random.default_rng(4)
     x = 9.81 + rng.normal(0.0, 1.0, 3000)  # 0.15 s at 20 kHz, 0.1 g of noise
     dt = 5e-5
-    assert _steady_end(x, dt, 1.0) == x.size
+    assert steady_end(x, dt, 1.0) == x.size
     y = x.copy()
     y[1300:] += 0.5  # lifted 65 ms in: the 30 ms window it begins in reads 0.42 high
     # (tolerance 0.23): the rest ends a window before that, which may hold the change's start
-    assert _steady_end(y, dt, 1.0) == 600
+    assert steady_end(y, dt, 1.0) == 600
 
 
 @pytest.mark.parametrize("drop", ["043", "089"])
