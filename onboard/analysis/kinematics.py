@@ -116,6 +116,8 @@ def _descent_of(pre_raw: FloatArray, g: float) -> Descent:
 STOP_SPEED_SD = 2.0
 #: An onset fit whose contact's own 1 sd spans more than this many samples does not place it.
 ONSET_VAGUE_SAMPLES = 5.0
+
+
 def _after_release(x: FloatArray, dt: float, g: float) -> FloatArray:
     """The samples of ``x`` after its last step in level where those read free fall: a probe that
     hung (+g) before it was let go. A steady descent (+g throughout, or trending towards it) is

@@ -240,8 +240,7 @@ class SampleStream:
             released += ingest.poll(now)
         out = self.feed(released, now)
         if not out and self.detector.holding and now - self._fed_at >= HOLD_SILENCE_S:
-            out = self._closed(self.detector.flush(), self._since if self._since is not None else now)
-            self._since = None
+            out = self._close_held(now)
         return out
 
     def _new_range_ingests(self) -> dict[int, Ingest]:
@@ -304,7 +303,7 @@ class SampleStream:
             self.notes.append((logging.WARNING, f"sample time went back {self._last_t - t[0]:.3f} s: "
                                                 "restarting detection"))  # fmt: skip
             if self.detector.holding:  # an impact at rest is whole: it is reported
-                out += self._closed(self.detector.flush(), self._since if self._since is not None else now)
+                out += self._close_held(now)
             self.detector = ImpactDetector(self.settings.detector, self._next_impact_id)
             self._since = None
         self._last_t = float(t[-1])
@@ -320,6 +319,12 @@ class SampleStream:
         if self._detector_stale and not self.detector.collecting:
             self.detector.config = self.settings.detector
             self._detector_stale = False
+        return out
+
+    def _close_held(self, now: float) -> list[ClosedImpact]:
+        """The impact held at rest, closed now (its rest is whole): collected since ``_since``."""
+        out = self._closed(self.detector.flush(), self._since if self._since is not None else now)
+        self._since = None
         return out
 
     def _closed(self, imp: Impact | None, since: float) -> list[ClosedImpact]:
