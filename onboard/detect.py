@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from onboard.detect_config import WATER_REST_WINDOW_S as WATER_REST_WINDOW_S
 from onboard.detect_config import DetectorConfig as DetectorConfig
+from onboard.detect_history import SampleHistory
 from onboard.detect_levels import count_missing as count_missing
 from onboard.detect_levels import median as _median
 from onboard.detect_levels import split_noise as _split_noise
@@ -45,7 +46,7 @@ class ImpactDetector:
         # False keeps to the window-by-window path, the reference the tests compare it with
         self.bulk = bulk
         self._next_id = first_impact_id
-        self._blocks: deque[tuple[FloatArray, FloatArray]] = deque()
+        self._history = SampleHistory()
         self._armed_at: float | None = None  # trigger time (s) of the impact being collected
         self._rest_since: float | None = None
         # samples still to hold after the rest window that closes the impact (None: not holding)
@@ -74,6 +75,11 @@ class ImpactDetector:
         """True while an impact at rest is held open (DetectorConfig.rest_hold_s): it is whole,
         and :meth:`flush` closes it as rested."""
         return self._hold_left is not None
+
+    @property
+    def held_samples(self) -> int:
+        """Samples of stream history held now (the bound on the detector's memory)."""
+        return len(self._history)
 
     def push(self, t_s: FloatArray, accel_mps2: FloatArray) -> list[Impact]:
         """Append samples (sensor time, s; specific force, m/s^2). Returns the impacts that closed."""
@@ -143,13 +149,13 @@ class ImpactDetector:
             stuck = self._stuck_from(seg_a[:min(last, seg_t.size)])
             if stuck is not None:  # a reading that stopped varying is no rest: left out
                 if stuck < 0:
-                    self._drop_last(-stuck)
+                    self._history.drop_last(-stuck)
                 last = max(stuck, 0)
             if last <= seg_t.size:
-                self._append(seg_t[:last], seg_a[:last])
+                self._history.append(seg_t[:last], seg_a[:last])
                 out.append(self._close(no_rest=False))
                 return start + last
-            self._append(seg_t, seg_a)
+            self._history.append(seg_t, seg_a)
             self._hold_left -= seg_t.size
             return t.size
         quiet = np.abs(seg_a - center) <= tol_sample
@@ -169,7 +175,7 @@ class ImpactDetector:
                                  tol_trend)
             if end is not None:
                 end += idx
-                self._append(seg_t[:end], seg_a[:end])
+                self._history.append(seg_t[:end], seg_a[:end])
                 if cfg.rest_hold_s > 0.0:
                     self._hold_left = max(int(round(cfg.rest_hold_s * self._rate_hz)), 1) \
                         if math.isfinite(self._rate_hz) else 1
@@ -189,10 +195,10 @@ class ImpactDetector:
         late = np.flatnonzero(seg_t > self._armed_at + cfg.max_impact_s)
         if late.size:  # at the first sample past the limit, whatever the block size
             end = int(late[0]) + 1
-            self._append(seg_t[:end], seg_a[:end])
+            self._history.append(seg_t[:end], seg_a[:end])
             out.append(self._close(no_rest=True))
             return start + end
-        self._append(seg_t, seg_a)
+        self._history.append(seg_t, seg_a)
         return t.size
 
     def _scan_quiet(self, t: FloatArray, a: FloatArray, start: int) -> int:
@@ -202,20 +208,20 @@ class ImpactDetector:
         # a trigger is searched against the level in force at each sample: how the stream was
         # cut into blocks cannot change what is detected.
         if not math.isfinite(self._rate_hz):
-            self._append(t[start:], a[start:])
+            self._history.append(t[start:], a[start:])
             return t.size
         stop = t.size if self._to_level <= 0 else min(t.size, start + self._to_level)
         if math.isfinite(self._level):
             above = np.flatnonzero(a[start:stop] > self._level + self._trigger_mps2())
             if above.size:
                 i = start + int(above[0])
-                self._append(t[start:i], a[start:i])
-                self._trim(float(t[i]) - cfg.pre_s)
+                self._history.append(t[start:i], a[start:i])
+                self._history.trim(float(t[i]) - cfg.pre_s)
                 self._armed_at = float(t[i])
                 self._rest_since = None
                 self._to_level -= i - start
                 return i
-        self._append(t[start:stop], a[start:stop])
+        self._history.append(t[start:stop], a[start:stop])
         self._to_level -= stop - start
         if self._to_level <= 0:
             window = self._level_sample()
@@ -240,7 +246,7 @@ class ImpactDetector:
             return start
         x = a[start:start + n * w - head]
         if head:  # tested against this same level already: no trigger among them
-            x = np.concatenate([self._last_a(head), x])
+            x = np.concatenate([self._history.last_values(head), x])
         peaks, levels, noises = window_stats(x, w)
         slow = cfg.slow_trigger_g * G0_MPS2 if cfg.slow_trigger_g > 0 else math.inf
         done = 0
@@ -262,7 +268,7 @@ class ImpactDetector:
         if end - start >= 3 * w:
             cut = min(float(t[end - 3 * w]) - cfg.pre_s, float(t[end - 1]) - max(cfg.pre_s, 0.025))
             first += int(np.searchsorted(t[start:end], cut))
-        self._append(t[first:end], a[first:end])
+        self._history.append(t[first:end], a[first:end])
         self._trim_quiet()
         self._to_level = w
         return end
@@ -281,26 +287,13 @@ class ImpactDetector:
             return False
         # armed where the rise, walked back from now over three windows, crossed half of it (not
         # where this window began: the windows' phase must not move the impact)
-        tt, ta = self._tail(3 * want)
+        tt, ta = self._history.tail(3 * want)
         below = np.flatnonzero(ta <= base + 0.5 * rise)
         self._armed_at = float(tt[int(below[-1]) + 1]) if below.size and below[-1] + 1 < tt.size \
             else float(tt[0])
         self._rest_since = None
-        self._trim(self._armed_at - cfg.pre_s)
+        self._history.trim(self._armed_at - cfg.pre_s)
         return True
-
-    def _tail(self, want: int) -> tuple[FloatArray, FloatArray]:
-        """The stream's last ``want`` samples (times, values) in the history."""
-        tail_t: list[FloatArray] = []
-        tail_a: list[FloatArray] = []
-        have = 0
-        for bt, ba in reversed(self._blocks):
-            tail_t.append(bt)
-            tail_a.append(ba)
-            have += ba.size
-            if have >= want:
-                break
-        return np.concatenate(tail_t[::-1])[-want:], np.concatenate(tail_a[::-1])[-want:]
 
     def _rest_tolerances(self) -> tuple[float, float, float]:
         return rest_tolerances(self.config, self._noise, self._rest_window_samples())
@@ -343,40 +336,16 @@ class ImpactDetector:
         began, self._same_value, self._same_run = stuck_start(x, self._same_value, self._same_run)
         return began
 
-    def _drop_last(self, n: int) -> None:
-        """Take the history's last ``n`` samples off (a stuck run found after they were kept)."""
-        while n > 0 and self._blocks:
-            bt, ba = self._blocks.pop()
-            if bt.size > n:
-                self._blocks.append((bt[:-n], ba[:-n]))
-                return
-            n -= bt.size
-
-    def _append(self, t: FloatArray, a: FloatArray) -> None:
-        if t.size:
-            self._blocks.append((t.copy(), a.copy()))
-
     def _level_window(self) -> int:
         """Samples in the quiet-level window (~20 ms)."""
         return max(16, int(0.02 * self._rate_hz))
 
     def _level_sample(self) -> tuple[FloatArray, float] | None:
         """The last ~20 ms of the stream and their median (None before any sample)."""
-        if not self._blocks:
+        if not self._history:
             return None
-        x = self._last_a(self._level_window())
+        x = self._history.last_values(self._level_window())
         return x, _median(x)
-
-    def _last_a(self, want: int) -> FloatArray:
-        """The last ``want`` values in the history (fewer if it holds fewer)."""
-        tail: list[FloatArray] = []
-        have = 0
-        for _bt, ba in reversed(self._blocks):
-            tail.append(ba)
-            have += ba.size
-            if have >= want:
-                break
-        return np.concatenate(tail[::-1])[-want:]
 
     def _update_level(self, window: tuple[FloatArray, float] | None = None) -> None:
         """Track the quiet level: the median of the last ~20 ms (robust to spikes), and its noise
@@ -399,23 +368,13 @@ class ImpactDetector:
         pre_s before the last three level windows (a slow onset arms no earlier) and older than
         the last max(pre_s, 25 ms). Whole blocks are kept: however the stream was cut, what any
         of them needs remains."""
-        want = 3 * self._level_window()
-        have = 0
-        for bt, _ba in reversed(self._blocks):
-            have += bt.size
-            if have >= want:
-                pre = self.config.pre_s
-                last = float(self._blocks[-1][0][-1])
-                self._trim(min(float(bt[have - want]) - pre, last - max(pre, 0.025)))
-                return
-
-    def _trim(self, t_keep_from: float) -> None:
-        while self._blocks and self._blocks[0][0][-1] < t_keep_from:
-            self._blocks.popleft()
+        t_from = self._history.time_of_last(3 * self._level_window())
+        if t_from is not None:
+            pre = self.config.pre_s
+            self._history.trim(min(t_from - pre, self._history.last_time() - max(pre, 0.025)))
 
     def _close(self, no_rest: bool) -> Impact:
-        t = np.concatenate([b[0] for b in self._blocks])
-        a = np.concatenate([b[1] for b in self._blocks])
+        t, a = self._history.joined()
         assert self._armed_at is not None
         # exactly pre_s before the trigger: the history kept is whole blocks, and how the stream
         # was cut into blocks must not change what the analysis sees
@@ -438,9 +397,8 @@ class ImpactDetector:
         self._hold_left = None
         self._run_a, self._run_t = [], []
         # the rest segment is the new quiet level; keep it as pre-trigger history of the next impact
-        self._blocks.clear()
         keep = t >= t[-1] - self.config.pre_s
-        self._blocks.append((t[keep], a[keep]))
+        self._history.replace(t[keep], a[keep])
         self._level = math.nan  # the rest is the new quiet level
         self._recent_levels.clear()
         self._update_level()

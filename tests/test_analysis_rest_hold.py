@@ -32,10 +32,10 @@ def _creep_then_rest(creep_mps2: float, creep_s: float, rest_s: float, seed: int
 
 def test_a_creep_that_passed_for_rest_is_followed_to_its_step_down() -> None:
     t, a = _creep_then_rest(4.0, 0.15, 0.2)
-    j = first_stop(t, a, 0, rest_ref=(G, 0.05))
+    j = first_stop(a, 0, 1 / RATE_HZ, rest_ref=(G, 0.05))
     assert abs(t[j] - 0.15) < 0.01
     # without the free fall's level too (a steady descent)
-    assert abs(t[first_stop(t, a, 0)] - 0.15) < 0.01
+    assert abs(t[first_stop(a, 0, 1 / RATE_HZ)] - 0.15) < 0.01
 
 
 def test_a_rest_that_steps_down_later_is_no_creep() -> None:
@@ -43,11 +43,11 @@ def test_a_rest_that_steps_down_later_is_no_creep() -> None:
     # a clear step down, but before it the probe read what rest reads after the free fall
     t, a = _creep_then_rest(0.0, 0.15, 0.2, noise_g=0.05)
     a[t >= 0.15] -= 0.6
-    assert abs(t[first_stop(t, a, 0)] - 0.15) < 0.01  # the step alone: it would move there
-    assert first_stop(t, a, 0, rest_ref=(G, 0.02)) == 0
+    assert abs(t[first_stop(a, 0, 1 / RATE_HZ)] - 0.15) < 0.01  # the step alone: it would move there
+    assert first_stop(a, 0, 1 / RATE_HZ, rest_ref=(G, 0.02)) == 0
     # and pure noise is no step
     t, a = _creep_then_rest(0.0, 0.0, 0.35, seed=2)
-    assert first_stop(t, a, 0) == 0
+    assert first_stop(a, 0, 1 / RATE_HZ) == 0
 
 
 def test_the_bias_comes_from_the_rest_before_a_lift() -> None:

@@ -75,7 +75,7 @@ def test_memory_is_bounded_while_idle() -> None:
     for k in range(200):  # 10 s of hanging at 20 kHz, in 50 ms blocks
         t = (k * 1000 + np.arange(1000)) / 20000
         assert det.push(t, 9.81 + 0.05 * rng.standard_normal(1000)) == []
-    held = sum(b[0].size for b in det._blocks)  # noqa: SLF001 - inspecting the bound itself
+    held = det.held_samples
     assert held <= 2 * 1000 + 0.05 * 20000
 
 

@@ -185,7 +185,7 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
         ref_sd = math.hypot(robust_std(pre_raw) * math.sqrt(2.0 / pre_raw.size),
                             g * math.hypot(gain_sd, GAIN_FLOOR))
         rest_ref = (float(np.mean(pre_raw)) + g, ref_sd)
-    i_stop = first_stop(t, raw, i_stop, descent_reads_g, rest_ref)
+    i_stop = first_stop(raw, i_stop, dt, descent_reads_g, rest_ref)
     i_rest = i_stop + int(0.003 / dt) if Flag.NO_REST not in flags else raw.size
     # the noise's correlation from the free fall where it is long enough: the rest, held past the
     # stop, may end in a lift or a tilt

@@ -41,18 +41,17 @@ def integration_end(n: int, i_stop: int, dt: float, water: bool, no_rest: bool) 
     return min(i_stop + int(round(span / dt)), n - 1)
 
 
-def first_stop(t: FloatArray, raw: FloatArray, i_stop: int, descent_reads_g: bool = True,
-                rest_ref: tuple[float, float] | None = None) -> int:
+def first_stop(raw: FloatArray, i_stop: int, dt: float, descent_reads_g: bool = True,
+               rest_ref: tuple[float, float] | None = None) -> int:
     """The rest's start: the detector's, or later where the samples after it step down (the
     likeliest single step in level, and a clear one) from a last braking to what rest reads,
     whatever the bias and the gain. The detector's rest start comes early where the last braking
     is weak (low gravity, or a noisy sensor), which would put braking samples into the rest.
     ``rest_ref``: what rest reads after a free fall (its level plus g, m/s^2) and its 1 sd; the
     samples before the step must read clearly above it too (braking), not the rest before a
-    probe tilts or is lifted (whose reading steps down as well)."""
+    probe tilts or is lifted (whose reading steps down as well). ``dt``: the sample interval (s)."""
     x = raw[i_stop:]
     n = x.size
-    dt = float(t[-1] - t[i_stop]) / max(n - 1, 1)
     m = max(MIN_REST_SAMPLES, int(MIN_REST_S / dt)) if dt > 0 else MIN_REST_SAMPLES
     if n < 2 * m or not descent_reads_g:
         # under water the descent need not read +g and the bias rests on the rest alone, which a
