@@ -6,6 +6,7 @@ no clay has."""
 from __future__ import annotations
 
 import dataclasses
+import gzip
 import json
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ from onboard.report import SoilClass, SoilReport
 from onboard.tracefile import read_trace_csv
 
 CASES = Path(__file__).resolve().parents[1] / "validation" / "cases"
+SET = CASES.parent / "set"
 
 
 def _report(name: str) -> tuple[SoilReport, dict[str, Any]]:
@@ -67,6 +69,40 @@ def test_an_onset_its_own_sd_does_not_place_gives_way_to_the_sharper_one() -> No
     # measured: 0.014 ms early (0.3 samples)
     assert abs(rep.t_contact_s - truth["t_contact_s"]) <= max(1e-4, 2.0 * dt)
     assert rep.soil_class == "gravel"
+
+
+@pytest.mark.parametrize("name", ["777005-030", "777010-070"])
+def test_a_smooth_rise_before_the_first_grain_places_the_contact(name: str) -> None:
+    # 030: a mixed soil on a 107 kPa clay at 12.9 m/s whose first grain (1050 m/s^2) comes 1.3 ms
+    # after contact; 070: a gravel at 16.7 m/s, first grain 0.4 ms after it. With the pulse left
+    # out, too little of the window's rise was left for the onset fit's rule, and the first
+    # sample 6 sd clear of the noise put the contact 8 samples late (030, depth -6.1 %, and the
+    # soil fit did not bring it back) or the soil fit 3 samples early (070)
+    rep, truth = _report(name)
+    dt = 1.0 / truth["sensor"]["fs_hz"]
+    # measured: +0.47 and -0.12 samples; depth -0.32 % and +0.39 %
+    assert abs(rep.t_contact_s - truth["t_contact_s"]) <= 0.5 * max(1e-4, 2.0 * dt)
+    assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.01)
+    assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.005)
+    assert rep.soil_class == truth["soil_class"]
+
+
+def test_a_lone_grain_at_entry_is_no_onset_two_ms_early() -> None:
+    # the committed set's 091 with its perturbed probe file (and gain): a gravel on Mars at
+    # 17.9 m/s whose first grain is its onset. With the pulse left out only noise remained, and
+    # the onset fit took the window's start, 2.2 ms early: the soil fit kept it (-19.9 samples)
+    # and the depth came out 11 % long, with no flag
+    d = SET
+    truth = json.loads((d / "091.json").read_text())
+    with gzip.open(d / "091_perturbed.csv.gz", "rt", newline="") as f:
+        t, a = read_trace_csv(f)
+    probe = load_probe(d / "091_probe_perturbed.toml")
+    (res,) = analyze_trace(t, a, AnalysisConfig(probe, truth["gravity_mps2"], resimulate=False))
+    rep = res.report
+    dt = 1.0 / truth["sensor"]["fs_hz"]
+    # measured: +0.43 samples; depth +2.0 % (the gain is off by 1 % here: v +1.4 %)
+    assert abs(rep.t_contact_s - truth["t_contact_s"]) <= max(1e-4, 2.0 * dt)
+    assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.04)
 
 
 def test_a_clay_stop_is_no_grain() -> None:

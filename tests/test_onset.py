@@ -64,3 +64,22 @@ def test_no_smooth_onset_gives_none() -> None:
     for t_g in np.arange(0.0013, 0.0039, 0.0002):
         y += 300.0 * np.exp(-0.5 * ((T - t_g) / 3e-5) ** 2)
     assert robust_onset(T, y, 0.0, 0.0005, 0.0019, float(T[-1]), 0.5) is None
+
+
+def test_a_lone_grain_at_entry_leaves_no_onset_even_without_the_rise_share() -> None:
+    """One pulse at entry on noise: once its samples are left out, only noise is left, which a
+    vanishing polynomial fits from any contact (a perturbed gravel's came out 2 ms early). No
+    onset is claimed, even when the rule on the rise's share is waived."""
+    rng = np.random.default_rng(11)
+    y = rng.normal(0.0, 0.5, T.size) + 400.0 * np.exp(-0.5 * ((T - 0.0032) / 6e-5) ** 2)
+    for need_rise in (True, False):
+        assert robust_onset(T, y, 0.0, 0.0005, 0.0031, 0.0034, 0.5, need_rise) is None
+
+
+def test_a_contact_before_the_window_is_searched_for_before_it() -> None:
+    """The window starts after the contact (a late onset guess on a slow rise): the fit that
+    stops on the window's start is made again from as far again before it, and finds it."""
+    got = robust_onset(T, A, 0.0, 0.0015, 0.0019, float(T[-1]), 0.5)
+    assert got is not None
+    assert abs(got[0] - T_C) < 3 * got[2] + 1e-6
+    assert got[0] < 0.0015

@@ -260,6 +260,18 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
         wider = robust_onset(t, a, pre_level, t_lo, t_trig, t_end2, max(pre_noise, 1e-9))
         if onset is None or (wider is not None and wider[2] < onset[2]):
             onset = wider
+    if onset is None:
+        # the spikes took most of the rise: a smooth onset that holds between them (the matrix's
+        # rise before a grain, about 2 samples off where the threshold below came 3-9 late) still
+        # stands where it is sharp and no later than the first sample clear of the noise
+        loose = [robust_onset(t, a, pre_level, t_lo, t_trig, te, max(pre_noise, 1e-9), False)
+                 for te in (t_end, max(t_on + 0.8 * burial_s, t_trig + 10 * dt))]
+        thr = pre_level + 6.0 * max(pre_noise, 1e-6)
+        clear = np.flatnonzero(a[i_onset:i_trig + 1] > thr)
+        t_clear = float(t[i_onset + int(clear[0])]) if clear.size else t_trig
+        ok = [x for x in loose if x is not None and x[0] < t_clear
+              and x[2] <= ONSET_VAGUE_SAMPLES * dt]
+        onset = min(ok, key=lambda x: x[2]) if ok else None
     if onset is not None:
         t_c, _, t_c_sd = onset
     else:

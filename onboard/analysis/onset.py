@@ -166,11 +166,28 @@ MIN_KEPT_SAMPLES, MIN_KEPT_MANY = 16, 0.3
 
 
 def robust_onset(t: FloatArray, a: FloatArray, level: float, t_lo: float, t_hi: float,
-                 t_end: float, noise: float) -> tuple[float, float, float] | None:
+                 t_end: float, noise: float, need_rise: bool = True
+                 ) -> tuple[float, float, float] | None:
     """The onset fit with grain spikes left out: samples standing more than SPIKE_SD noise sd
     above the smooth fit (and their neighbours, a pulse's width) are dropped and the fit made
     again, up to three times. None if the smooth onset still does not hold (RMS over HOLDS_SD sd,
-    or less than MIN_KEPT of the rise left): grains right at entry, where no smooth onset is seen."""
+    or, with ``need_rise``, less than MIN_KEPT of the rise left: grains right at entry, where no
+    smooth onset is seen). A contact on the window's start ``t_lo`` is the search's bound: the
+    search is made again from as far again before it, and where it stays on that bound too, None
+    (the spikes' gaps left only noise, which a vanishing polynomial fits from any start)."""
+    fit, pinned = _robust_onset(t, a, level, t_lo, t_hi, t_end, noise, need_rise)
+    if pinned and t.size and t_lo > float(t[0]):
+        # the contact may lie before the window (an onset guess late on a slow, noisy rise)
+        fit, pinned = _robust_onset(t, a, level, max(t_lo - (t_hi - t_lo), float(t[0])), t_hi,
+                                    t_end, noise, need_rise)
+    return None if pinned else fit
+
+
+def _robust_onset(t: FloatArray, a: FloatArray, level: float, t_lo: float, t_hi: float,
+                  t_end: float, noise: float, need_rise: bool
+                  ) -> tuple[tuple[float, float, float] | None, bool]:
+    """:func:`robust_onset` on one window: the fit (None where it does not hold) and whether its
+    contact lies on the window's start."""
     keep = np.ones(t.size, dtype=bool)
     fit = fit_onset(t, a, level, t_lo, t_hi, t_end, noise)
     for _ in range(3):
@@ -193,4 +210,10 @@ def robust_onset(t: FloatArray, a: FloatArray, level: float, t_lo: float, t_hi: 
     n_kept = float(np.count_nonzero(after & keep))
     kept = n_kept / max(float(np.count_nonzero(after)), 1.0)
     enough = kept >= MIN_KEPT or (n_kept >= MIN_KEPT_SAMPLES and kept >= MIN_KEPT_MANY)
-    return fit if fit[1] <= HOLDS_SD * noise and enough else None
+    pinned = fit[0] <= t_lo + 1e-9 * max(t_end - t_lo, 0.0)
+    # and what is left must rise: where the spikes took every sample that stood clear of the
+    # noise, any contact fits the rest (a gravel's first grain at entry, 2 ms early)
+    rest = a[after & keep] - level
+    rises = rest.size > 0 and float(rest.max()) > SPIKE_SD * noise
+    holds = fit[1] <= HOLDS_SD * noise and (enough or not need_rise) and rises
+    return (fit if holds else None), pinned
