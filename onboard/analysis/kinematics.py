@@ -248,40 +248,38 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     t_lo = float(t[max(i_onset - 2 * lead, 0)])
     # the polynomial onset holds over the first part of cone entry only (stage 1 ends at Lc)
     t_end = max(t_on + 0.4 * burial_s, t_trig + 5 * dt)
+    t_end2 = max(t_on + 0.8 * burial_s, t_trig + 10 * dt)  # twice the window (below)
     pre_noise = robust_std((pre_raw - bias) / scale)
+    noise = max(pre_noise, 1e-9)
     # the smooth onset, grain spikes left out of its fit
-    onset = robust_onset(t, a, pre_level, t_lo, t_trig, t_end, max(pre_noise, 1e-9)) \
+    onset = robust_onset(t, a, pre_level, t_lo, t_trig, t_end, noise) \
         if contact is None else (contact[0], 0.0, contact[1])
     if onset is None or (contact is None and onset[2] > ONSET_VAGUE_SAMPLES * dt):
         # a grain's pulse took most of the window's rise (or left an onset that its own sd does
         # not place): twice the window leaves more smooth rise to fit around it (the cone is still
         # entering); the sharper of the two onsets stands
-        t_end2 = max(t_on + 0.8 * burial_s, t_trig + 10 * dt)
-        wider = robust_onset(t, a, pre_level, t_lo, t_trig, t_end2, max(pre_noise, 1e-9))
+        wider = robust_onset(t, a, pre_level, t_lo, t_trig, t_end2, noise)
         if onset is None or (wider is not None and wider[2] < onset[2]):
             onset = wider
-    if onset is None:
-        # the spikes took most of the rise: a smooth onset that holds between them (the matrix's
-        # rise before a grain, about 2 samples off where the threshold below came 3-9 late) still
-        # stands where it is sharp and no later than the first sample clear of the noise
-        loose = [robust_onset(t, a, pre_level, t_lo, t_trig, te, max(pre_noise, 1e-9), False)
-                 for te in (t_end, max(t_on + 0.8 * burial_s, t_trig + 10 * dt))]
-        thr = pre_level + 6.0 * max(pre_noise, 1e-6)
-        clear = np.flatnonzero(a[i_onset:i_trig + 1] > thr)
-        t_clear = float(t[i_onset + int(clear[0])]) if clear.size else t_trig
-        ok = [x for x in loose if x is not None and x[0] < t_clear
-              and x[2] <= ONSET_VAGUE_SAMPLES * dt]
-        onset = min(ok, key=lambda x: x[2]) if ok else None
+    t_c_sd = 2.0 * dt
     if onset is not None:
         t_c, _, t_c_sd = onset
     else:
-        # the smooth onset does not hold (a grain contact right at entry): the first sample clear
-        # of the noise, searched from the smoothed guess on, is the better contact (a grain spike
-        # rises within a sample or two); the inversion refines it
+        # the spikes took most of the rise. The first sample clear of the noise, searched from the
+        # smoothed guess on, bounds the contact (a grain spike rises within a sample or two);
+        # a smooth onset that holds between the spikes (the matrix's rise before a grain, about 2
+        # samples off where that sample came 3-9 late) stands where it is sharp and before it.
+        # The inversion refines either.
         thr = pre_level + 6.0 * max(pre_noise, 1e-6)
         clear = np.flatnonzero(a[i_onset:i_trig + 1] > thr)
         t_c = float(t[i_onset + int(clear[0]) - 1]) if clear.size and clear[0] > 0 else t_on
-        t_c_sd = 2.0 * dt
+        t_clear = float(t[i_onset + int(clear[0])]) if clear.size else t_trig
+        loose = [robust_onset(t, a, pre_level, t_lo, t_trig, te, noise, need_rise=False)
+                 for te in (t_end, t_end2)]
+        ok = [x for x in loose
+              if x is not None and x[0] < t_clear and x[2] <= ONSET_VAGUE_SAMPLES * dt]
+        if ok:
+            t_c, _, t_c_sd = min(ok, key=lambda x: x[2])
     v0 = float(np.interp(t_c, t, v))
 
     # stop: first zero crossing of v after the peak speed loss
