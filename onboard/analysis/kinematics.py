@@ -250,15 +250,15 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     t_end = max(t_on + 0.4 * burial_s, t_trig + 5 * dt)
     t_end2 = max(t_on + 0.8 * burial_s, t_trig + 10 * dt)  # twice the window (below)
     pre_noise = robust_std((pre_raw - bias) / scale)
-    noise = max(pre_noise, 1e-9)
+    onset_noise = max(pre_noise, 1e-9)
     # the smooth onset, grain spikes left out of its fit
-    onset = robust_onset(t, a, pre_level, t_lo, t_trig, t_end, noise) \
+    onset = robust_onset(t, a, pre_level, t_lo, t_trig, t_end, onset_noise) \
         if contact is None else (contact[0], 0.0, contact[1])
     if onset is None or (contact is None and onset[2] > ONSET_VAGUE_SAMPLES * dt):
         # a grain's pulse took most of the window's rise (or left an onset that its own sd does
         # not place): twice the window leaves more smooth rise to fit around it (the cone is still
         # entering); the sharper of the two onsets stands
-        wider = robust_onset(t, a, pre_level, t_lo, t_trig, t_end2, noise)
+        wider = robust_onset(t, a, pre_level, t_lo, t_trig, t_end2, onset_noise)
         if onset is None or (wider is not None and wider[2] < onset[2]):
             onset = wider
     t_c_sd = 2.0 * dt
@@ -274,7 +274,7 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
         clear = np.flatnonzero(a[i_onset:i_trig + 1] > thr)
         t_c = float(t[i_onset + int(clear[0]) - 1]) if clear.size and clear[0] > 0 else t_on
         t_clear = float(t[i_onset + int(clear[0])]) if clear.size else t_trig
-        loose = [robust_onset(t, a, pre_level, t_lo, t_trig, te, noise, need_rise=False)
+        loose = [robust_onset(t, a, pre_level, t_lo, t_trig, te, onset_noise, need_rise=False)
                  for te in (t_end, t_end2)]
         ok = [x for x in loose
               if x is not None and x[0] < t_clear and x[2] <= ONSET_VAGUE_SAMPLES * dt]
