@@ -33,8 +33,13 @@ def test_accuracy_with_rho0_unknown() -> None:
     assert e["sigma_c (cohesive)"] <= 0.10
     assert e["phi (frictional)"] <= 2.0
     assert e["grain size (gravel)"] <= 0.15
-    for name in ("rho_f", "rho0", "beta", "sigma_c (cohesive)", "phi (frictional)"):
+    for name in ("rho_f", "rho0", "beta"):
         assert 0.80 <= s.coverage[name] <= 0.98, (name, s.coverage[name])
+    # sigma_c's and phi's intervals carry the model error the independent traces of validation/
+    # show with the constants stated exact (analysis/beta_profile.py), which these traces, from the
+    # model the analysis fits, do not have: measured 100 % each (90 % without it)
+    for name in ("sigma_c (cohesive)", "phi (frictional)"):
+        assert s.coverage[name] >= 0.80, (name, s.coverage[name])
 
 
 def test_accuracy_with_rho0_given() -> None:
@@ -44,10 +49,11 @@ def test_accuracy_with_rho0_given() -> None:
     assert s.median_error["rho_f"] <= 0.02
     assert s.median_error["sigma_c (cohesive)"] <= 0.10
     # rho_f and beta are the quantities knowing rho0 sharpens; their intervals must still hold.
-    # They carry mu's and K0's stated 20 %, exact here, so they cover more than 90 % (measured
-    # 98.3 %, 59 of 60, both); an interval that held every truth would be wider than it need be
+    # They carry the model error that validation/'s independent traces show (analysis/
+    # beta_profile.py: 0.5 % of beta, 0.1 % of rho_f), which these, from the model the analysis
+    # fits, do not have: measured 100 % both (97 % without it)
     for name in ("rho_f", "beta"):
-        assert 0.80 <= s.coverage[name] < 1.0, (name, s.coverage[name])
+        assert s.coverage[name] >= 0.80, (name, s.coverage[name])
     # sigma_c and phi become so sharp that their intervals are conservative: never below 80 %
     for name in ("sigma_c (cohesive)", "phi (frictional)"):
         assert s.coverage[name] >= 0.80

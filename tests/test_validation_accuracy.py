@@ -63,9 +63,27 @@ def test_main_set_meets_the_targets() -> None:
     assert s["contact_interval_width_tol"] <= 2.0 * 1.07
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
     assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
-    # rho0 given: the intervals still carry mu's and K0's stated 20 % (exact here), so they
-    # cover more (measured 98.3 %); the issue's range is for rho0 unknown
+    # rho0 given: the intervals still carry mu's and K0's default 20 % (exact here), so they
+    # cover more (measured 99.2 %, over the range's top; 98.8-99.6 % on the twelve draws)
     assert s["coverage"]["given"]["pooled"]["coverage"] >= COVERAGE_RANGE[0]
+
+
+def test_constants_stated_exact_leave_honest_intervals() -> None:
+    """The main set with mu, K0 and the gain stated exact (uncertainty 0): the intervals carry
+    the noise and the model's own error alone, and still cover what they claim. Before the
+    model-error terms of sigma_c, phi and (rho0 given) beta and rho_f, they covered 67 %, 75 %
+    and 63 % of the truths."""
+    entries, truths = load_subset(SET, "main")
+    s = score(analyse(SET, entries, jobs=2, exact=True), truths)
+    cov = s["coverage"]
+    # measured: pooled 91.3 % / 97.0 % (three fresh draws: 88.2-92.3 % / 95.9-97.0 %)
+    for mode in ("unknown", "given"):
+        assert COVERAGE_RANGE[0] <= cov[mode]["pooled"]["coverage"] <= COVERAGE_RANGE[1], cov[mode]
+    # measured: sigma_c 91.1 %, phi 88.0 %; rho0 given: beta 91.7 %, rho_f 98.3 %
+    assert cov["unknown"]["sigma_c_pa"]["coverage"] >= 0.80
+    assert cov["unknown"]["phi_deg"]["coverage"] >= 0.80
+    assert cov["given"]["beta"]["coverage"] >= 0.80
+    assert cov["given"]["rho_f_kgm3"]["coverage"] >= 0.85
 
 
 def test_main_set_stops_where_the_probe_stops() -> None:

@@ -12,6 +12,7 @@ unknown and with rho0 given as the truth; gravity and the probe file (true, or p
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import gzip
 import json
 import math
@@ -24,10 +25,11 @@ from typing import Any
 from validation.metrics import COVERAGE_RANGE, TARGETS, passes, score
 
 
-def analyse_entry(set_dir: str, entry: dict[str, Any]) -> dict[str, Any]:
-    """Both analyses of one index entry; the impact nearest the true contact is kept."""
+def analyse_entry(set_dir: str, entry: dict[str, Any], exact: bool = False) -> dict[str, Any]:
+    """Both analyses of one index entry; the impact nearest the true contact is kept. ``exact``:
+    mu, K0 and the gain taken as stated exact, whatever the probe file says."""
     from onboard.analysis.pipeline import AnalysisConfig, analyze_trace
-    from onboard.configfiles import load_probe
+    from onboard.configfiles import load_probe_file
     from onboard.detect import WATER_REST_WINDOW_S, DetectorConfig
     from onboard.errors import SoilprobeError
     from onboard.physics.medium import medium_named
@@ -44,7 +46,11 @@ def analyse_entry(set_dir: str, entry: dict[str, Any]) -> dict[str, Any]:
                 t, a = read_trace_csv(f)
         else:
             t, a = read_trace_csv(path)
-        probe = load_probe(d / entry["probe"])
+        # the probe file's stated uncertainty of its constants, as onboard analyze takes it
+        probe, uncertainty = load_probe_file(d / entry["probe"])
+        if exact:
+            uncertainty = dataclasses.replace(uncertainty, friction_rel=0.0, k0_rel=0.0,
+                                              gain_rel=0.0)
     except SoilprobeError as e:
         row["error"] = str(e)
         return row
@@ -53,7 +59,8 @@ def analyse_entry(set_dir: str, entry: dict[str, Any]) -> dict[str, Any]:
     det = DetectorConfig(gravity_mps2=truth["gravity_mps2"],
                          **({"rest_window_s": WATER_REST_WINDOW_S} if medium.water else {}))
     for mode, rho0 in (("unknown", None), ("given", truth["rho0_kgm3"])):
-        cfg = AnalysisConfig(probe, truth["gravity_mps2"], rho0, resimulate=False, medium=medium)
+        cfg = AnalysisConfig(probe, truth["gravity_mps2"], rho0, resimulate=False, medium=medium,
+                             uncertainty=uncertainty)
         reps = [x.report for x in analyze_trace(t, a, cfg, det)]
         row[f"n_impacts_{mode}"] = len(reps)
         best = min(reps, key=lambda r: abs(r.t_contact_s - truth["t_contact_s"])
@@ -74,10 +81,12 @@ def load_subset(set_dir: str | Path, subset: str, ids: list[str] | None = None,
     return entries, {e["id"]: json.loads((d / e["truth"]).read_text()) for e in entries}
 
 
-def analyse(set_dir: str | Path, entries: list[dict[str, Any]], jobs: int = 2) -> list[dict[str, Any]]:
+def analyse(set_dir: str | Path, entries: list[dict[str, Any]], jobs: int = 2,
+            exact: bool = False) -> list[dict[str, Any]]:
     """:func:`analyse_entry` over ``entries`` in a pool of ``jobs`` processes, in order."""
     with ProcessPoolExecutor(max_workers=max(jobs, 1)) as ex:
-        return list(ex.map(analyse_entry, [str(set_dir)] * len(entries), entries))
+        return list(ex.map(analyse_entry, [str(set_dir)] * len(entries), entries,
+                           [exact] * len(entries)))
 
 
 def _fmt(v: float, pct: bool) -> str:
@@ -136,6 +145,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ids", nargs="*", default=None, help="only these ids")
     p.add_argument("--limit", type=int, default=None, help="only the first N traces")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--exact-constants", action="store_true",
+                   help="take mu, K0 and the gain as stated exact (uncertainty 0), whatever the "
+                        "probe files say (default: what they say, the documented defaults where "
+                        "they say nothing)")
     p.add_argument("--out", default=None, help="write per-trace results and the score (JSON)")
     a = p.parse_args(argv)
     set_dir = Path(a.set)
@@ -148,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"no traces in subset {a.subset!r}\n")
         return 2
     t0 = time.monotonic()
-    results = analyse(set_dir, entries, a.jobs)
+    results = analyse(set_dir, entries, a.jobs, a.exact_constants)
     s = score(results, truths)
     targets = a.subset if a.subset in ("perturbed", "water", "stress") else "main"
     sys.stdout.write(f"subset {a.subset}: analysed in {time.monotonic() - t0:.0f} s "

@@ -27,6 +27,15 @@ MODEL_SD_BETA_REL = 0.05
 FLOOR_BETA_REL_RHO0 = 0.0008  # rho0 given
 FLOOR_SIGMA_C_REL, FLOOR_SIGMA_C_PA = 0.0005, 5.0
 FLOOR_PHI_DEG = 0.01
+#: The same model error for the other properties, where a probe file states its constants exact
+#: (what the default 20 % on mu and K0 had hidden): relative sd of beta and rho_f with rho0 given,
+#: of sigma_c (rho0 unknown, given), and sd of phi (deg). Calibrated on the even-numbered traces of
+#: validation/set with the constants stated exact (coverage beta 58 -> 95 %, rho_f 58 -> 100 %,
+#: sigma_c 64 -> 88 % / 80 -> 100 %, phi 71 -> 89 % / 89 -> 97 %), checked on the odd ones
+#: (67 -> 88 %, 67 -> 97 %, 70 -> 95 % / 70 -> 95 %, 78 -> 88 % / 92 -> 95 %).
+MODEL_SD_BETA_REL_RHO0, MODEL_SD_RHO_F_REL_RHO0 = 0.005, 0.001
+MODEL_SD_SIGMA_C_REL, MODEL_SD_SIGMA_C_REL_RHO0 = 0.04, 0.015
+MODEL_SD_PHI_DEG = 0.75
 DCHI2_90 = 2.7055  # 90 % quantile of chi2 with 1 degree of freedom
 
 
@@ -66,22 +75,32 @@ def with_floor(iv: dict[str, tuple[float, float]], best: BetaFit, rho0_given: fl
     rho_f = float(best.x[0])
     if rho0_given is not None:
         join("rho_f_kgm3", rho0_given / (1 - b_lo), rho0_given / (1 - b_hi))
+        _model_error(out, "beta", best.beta, MODEL_SD_BETA_REL_RHO0 * best.beta)
+        _model_error(out, "rho_f_kgm3", rho_f, MODEL_SD_RHO_F_REL_RHO0 * rho_f)
     else:  # along the valley rho_f and rho0 move with beta
         join("rho_f_kgm3", rho_f * (1 - FLOOR_BETA_REL), rho_f * (1 + FLOOR_BETA_REL))
         r0 = rho_f * (1 - best.beta)
         join("rho0_kgm3", r0 * (1 - FLOOR_BETA_REL), r0 * (1 + FLOOR_BETA_REL))
         for name, c in (("beta", best.beta), ("rho_f_kgm3", rho_f), ("rho0_kgm3", r0)):
-            lo, hi = out[name]
-            h = Z90_1D * MODEL_SD_BETA_REL * c
-            out[name] = (max(c - math.hypot(c - lo, h), 0.0), c + math.hypot(hi - c, h))
+            _model_error(out, name, c, MODEL_SD_BETA_REL * c)
     sig = float(best.x[1])
     d_sig = FLOOR_SIGMA_C_REL * sig + FLOOR_SIGMA_C_PA
     join("sigma_c_pa", sig - d_sig, sig + d_sig)
+    _model_error(out, "sigma_c_pa", sig, sig * (MODEL_SD_SIGMA_C_REL if rho0_given is None
+                                                else MODEL_SD_SIGMA_C_REL_RHO0))
     r0 = (rho0_given if rho0_given is not None else rho_f * (1 - best.beta)) - rho_w
     if r0 > 0:
         phi = math.degrees(math.atan(float(best.x[2]) / r0))
         join("phi_deg", phi - FLOOR_PHI_DEG, phi + FLOOR_PHI_DEG)
+        _model_error(out, "phi_deg", phi, MODEL_SD_PHI_DEG)
     return out
+
+
+def _model_error(out: dict[str, tuple[float, float]], name: str, c: float, sd: float) -> None:
+    """Widen ``out[name]`` about ``c`` by Z90_1D x ``sd`` on each side, in quadrature (not below 0)."""
+    lo, hi = out[name]
+    h = Z90_1D * sd
+    out[name] = (max(c - math.hypot(max(c - lo, 0.0), h), 0.0), c + math.hypot(max(hi - c, 0.0), h))
 
 
 def interval_profile(prob: BetaProblem, law: StrengthLaw, best: BetaFit, s2_eff: float,
