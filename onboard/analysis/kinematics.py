@@ -285,8 +285,9 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     # stop: first zero crossing of v after the peak speed loss
     i_c = int(np.searchsorted(t, t_c))
     peak_i = i_c + int(np.argmax(a[i_c:i_stop + 1])) if i_stop > i_c else i_c
-    n_q = pre_raw.size + rest_raw.size
-    sd_b = noise * math.sqrt(corr / n_q) if n_q else 0.0
+    # the bias is a mean over the quiet samples, each correlated over a few samples (anti-alias)
+    bias_sd = noise * math.sqrt(corr / n_quiet) if n_quiet else math.inf
+    sd_b = bias_sd if math.isfinite(bias_sd) else 0.0
     if not descent_reads_g:
         # under water the bias comes from little quiet: where the speed left is within 3 sd of
         # what the bias's own error integrates to by the end of the record, the probe has stopped
@@ -318,8 +319,6 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
     ak = np.concatenate([[float(np.interp(t_c, t, a))], a[sel], [float(np.interp(t_stop, t, a))]])
     vk = np.concatenate([[v0], v[sel], [0.0]])
     zk = cumulative_trapezoid(vk, tk, initial=0.0)
-    # the bias is a mean over the quiet samples, each correlated over a few samples (anti-alias)
-    bias_sd = noise * math.sqrt(corr / n_quiet) if n_quiet else math.inf
     soil_sf = ak - pre_level * (vk / max(v0, 1e-9)) ** 2 if descent is Descent.STEADY else ak
     return MeasuredImpact(
         kinematics=Kinematics(tk - t_c, ak, vk, zk),
