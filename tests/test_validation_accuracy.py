@@ -40,9 +40,9 @@ def _limit(target: float, measured_median: float) -> float:
 def test_main_set_meets_the_targets() -> None:
     _, _, s = _run("main")
     assert s["n"] >= 100
-    # measured 97.5 % (a mixed soil's two grains under the share of a stop no longer late; twelve
-    # fresh draws of the same distribution: 98.3, 100, 96.7, 96.7, 98.3,
-    # 98.3, 100, 98.3, 99.2, 98.3, 95.8, 99.2 %)
+    # measured 98.3 % (the grains in the cone's first millimetre seen at 1.25 bars; twelve fresh
+    # draws of the same distribution: 98.3, 100, 96.7, 96.7, 98.3, 98.3, 100, 98.3, 99.2, 99.2,
+    # 95.8, 99.2 %)
     assert s["class_accuracy"] >= 0.96, s["class_confusion"]
     # measured: v 0.11 %, z 0.21 %, rho_f 5.6 % / 0.02 %, sigma_c 1.5 %, phi 0.31 deg, grain 3.7 %,
     # pooled coverage 97.7 % (96.2 % before the detector held the rest: the depth's outliers went)

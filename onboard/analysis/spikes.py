@@ -109,10 +109,12 @@ class Spikes:
 #: A spike stands this many noise rms clear, and this share of the mean deceleration.
 SPIKE_NOISE_RMS = 5.0
 SPIKE_SHARE = 0.025
-#: ... and twice as clear within GUARD_S of contact and of the stage boundaries (cone buried, the
-#: compacted zone's rim reached), where the force's slope breaks and the fit, which does not know
-#: the sensor's anti-alias filter, leaves a bump.
-ENTRY_FACTOR = 2.0
+#: ... and twice as clear near the stage boundaries (cone buried, the compacted zone's rim
+#: reached) and within GUARD_S of the stop, where the force's slope breaks and the fit, which does
+#: not know the sensor's anti-alias filter, leaves a bump; within GUARD_S of contact, ENTRY_FACTOR
+#: as clear (over the thirteen main draws no pulse there at 1.25 bars was a smooth soil's, while
+#: 2 bars had hidden 33 of 220 grains there)
+GUARD_FACTOR, ENTRY_FACTOR = 2.0, 1.25
 GUARD_S = 0.001
 #: No spike is taken within this of the stop: half the running base's 3 ms window (which the
 #: strength's fall at the stop drags down) and the stop's lateness through the filter's smear.
@@ -154,7 +156,8 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
     # speed integrated back from the rest hovers about 0)
     t_end = float(t_s[moving][-1]) if moving.any() else float(t_s[-1])
     # near contact, and in the last instants before the stop (where the strength lets go)
-    guard = (t_s[peaks] < t_s[0] + GUARD_S) | (t_s[peaks] > t_end - GUARD_S)
+    at_entry = t_s[peaks] < t_s[0] + GUARD_S
+    guard = t_s[peaks] > t_end - GUARD_S
     # a stage boundary's bump: the anti-alias filter's smear of the slope break (a few samples:
     # its corner lies above 0.15 of the rate) and the smooth fit's miss of the break itself (a
     # few mm of depth), 0.3-1 ms: a fixed 1 ms hid a 12 m/s gravel's grains between the two
@@ -163,11 +166,12 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
                           STAGE_GUARD_MIN_S, GUARD_S)
     # pulses at entry under the bar still leave the fits (for a grainy soil, Spikes.mask): a
     # grain met as the cone enters, left in, pulls the fitted contact early
-    entry = peaks[(t_s[peaks] < t_s[0] + GUARD_S) & (hp[peaks] < ENTRY_FACTOR * thr)]
+    entry = peaks[at_entry & (hp[peaks] < ENTRY_FACTOR * thr)]
     for zb in boundaries_m:
         tb = float(np.interp(zb, depth_m, t_s)) if depth_m[-1] > zb else math.inf
         guard |= np.abs(t_s[peaks] - tb) < stage_guard
-    peaks = peaks[~guard | (hp[peaks] >= ENTRY_FACTOR * thr)]
+    bar = np.where(guard, GUARD_FACTOR, np.where(at_entry, ENTRY_FACTOR, 1.0)) * thr
+    peaks = peaks[hp[peaks] >= bar]
     peaks = _one_per_contact(hp, peaks)
     # a contact lasts 0.2 ms or more and the anti-alias filter widens it: a lone sample is noise;
     # and it is a pulse: the residual falls back within PULSE_MAX_S on both sides (a step, where
