@@ -38,52 +38,53 @@ def _limit(target: float, measured_median: float) -> float:
 
 
 def test_main_set_meets_the_targets() -> None:
+    """Item 4: the probe files give the true mu and K0 and state them and the gain exact."""
     _, _, s = _run("main")
     assert s["n"] >= 100
-    # measured 98.3 % (the grains in the cone's first millimetre seen at 1.25 bars; twelve fresh
-    # draws of the same distribution: 98.3, 100, 96.7, 96.7, 98.3, 98.3, 100, 98.3, 99.2, 99.2,
-    # 95.8, 99.2 %)
+    # measured 98.3 % (the grains in the cone's first millimetre seen at 1.25 bars; fourteen fresh
+    # draws of the same distribution, constants stated exact: 98.3, 100, 97.5, 96.7, 98.3, 97.5,
+    # 100, 98.3, 99.2, 99.2, 95.8, 99.2, 97.5, 98.3 %)
     assert s["class_accuracy"] >= 0.96, s["class_confusion"]
-    # measured: v 0.11 %, z 0.21 %, rho_f 5.6 % / 0.02 %, sigma_c 1.5 %, phi 0.31 deg, grain 3.7 %,
-    # pooled coverage 97.7 % (96.2 % before the detector held the rest: the depth's outliers went)
-    # (v and z read the gain off the quiet segments: exact here, so that only adds their noise)
-    assert s["v_rel"] <= _limit(0.005, 0.0010)
-    assert s["depth_rel"] <= _limit(0.005, 0.0021)
-    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.056)
-    assert s["rho_f_rel_given"] <= _limit(0.02, 0.0002)
-    assert s["sigma_c_rel"] <= _limit(0.10, 0.015)
-    assert s["phi_abs_deg"] <= _limit(2.0, 0.31)
-    assert s["grain_rel"] <= _limit(0.15, 0.037)
-    # measured 1.000 (twelve fresh draws: 97.5-100 %, 99.6 % of the 1560 drops of all thirteen: 6 out)
+    # measured: v 0.05 %, z 0.12 %, rho_f 6.3 % / 0.01 %, sigma_c 1.8 %, phi 0.32 deg, grain 3.4 %
+    assert s["v_rel"] <= _limit(0.005, 0.0005)
+    assert s["depth_rel"] <= _limit(0.005, 0.0012)
+    assert s["rho_f_rel_unknown"] <= _limit(0.10, 0.063)
+    assert s["rho_f_rel_given"] <= _limit(0.02, 0.0001)
+    assert s["sigma_c_rel"] <= _limit(0.10, 0.018)
+    assert s["phi_abs_deg"] <= _limit(2.0, 0.32)
+    assert s["grain_rel"] <= _limit(0.15, 0.034)
+    # measured 1.000 (twelve fresh draws: 97.5-100 %, 99.7 % of the 1560 drops of all thirteen: 4 out)
     assert s["contact_within_tol"] >= 0.975
-    # the contact's own 90 % interval (the fit's sd, the constants' refits, the unknown filter's
-    # delay): measured 100 % of the truths, median width 1.07 tolerances (ten fresh draws:
-    # 98.3-100 %, 1.02-1.13, before the rest was held)
+    # the contact's own 90 % interval (the fit's sd, the unknown filter's delay): measured 96.7 %
+    # of the truths, median width 0.62 tolerances (1.08 with the default constants' refits)
     assert s["contact_interval_coverage"] >= 0.90
-    assert s["contact_interval_width_tol"] <= 2.0 * 1.07
-    pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
-    assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
-    # rho0 given: the intervals still carry mu's and K0's default 20 % (exact here), so they
-    # cover more (measured 99.2 %, over the range's top; 98.8-99.6 % on the twelve draws)
-    assert s["coverage"]["given"]["pooled"]["coverage"] >= COVERAGE_RANGE[0]
-
-
-def test_constants_stated_exact_leave_honest_intervals() -> None:
-    """The main set with mu, K0 and the gain stated exact (uncertainty 0): the intervals carry
-    the noise and the model's own error alone, and still cover what they claim. Before the
-    model-error terms of sigma_c, phi and (rho0 given) beta and rho_f, they covered 67 %, 75 %
-    and 63 % of the truths."""
-    entries, truths = load_subset(SET, "main")
-    s = score(analyse(SET, entries, jobs=2, exact=True), truths)
+    assert s["contact_interval_width_tol"] <= 2.0 * 0.62
+    # measured: pooled 91.0 % / 96.5 % (rho0 unknown / given; fifteen main draws 87.1-92.3 % /
+    # 94.4-98.03 %). Before the model-error terms of sigma_c, phi and (rho0 given) beta and rho_f
+    # (analysis/beta_profile.py) these covered 67 %, 75 % and 63 % (measured now 91.1 %, 86.7 %,
+    # 90.8 % and 98.3 %)
     cov = s["coverage"]
-    # measured: pooled 91.3 % / 97.0 % (three fresh draws: 88.2-92.3 % / 95.9-97.0 %)
     for mode in ("unknown", "given"):
         assert COVERAGE_RANGE[0] <= cov[mode]["pooled"]["coverage"] <= COVERAGE_RANGE[1], cov[mode]
-    # measured: sigma_c 91.1 %, phi 88.0 %; rho0 given: beta 91.7 %, rho_f 98.3 %
     assert cov["unknown"]["sigma_c_pa"]["coverage"] >= 0.80
     assert cov["unknown"]["phi_deg"]["coverage"] >= 0.80
     assert cov["given"]["beta"]["coverage"] >= 0.80
     assert cov["given"]["rho_f_kgm3"]["coverage"] >= 0.85
+
+
+def test_main_set_with_the_default_uncertainties() -> None:
+    """A probe file that states nothing: the intervals carry the documented defaults (mu and K0
+    20 %, the gain 1 %) around constants exact here, so they cover more than they claim, never
+    less; the estimates are as good (the gain read off the quiet segments adds its noise)."""
+    entries, truths = load_subset(SET, "main")
+    s = score(analyse(SET, entries, jobs=2, constants="defaults"), truths)
+    # measured: pooled 97.6 % / 99.1 % (over the range's top with rho0 given; fifteen main draws
+    # 95.4-98.2 % / 98.5-100 %); class 98.3 %, v 0.11 %, z 0.21 %
+    for mode in ("unknown", "given"):
+        assert s["coverage"][mode]["pooled"]["coverage"] >= 0.95, s["coverage"][mode]
+    assert s["class_accuracy"] >= 0.96
+    assert s["v_rel"] <= _limit(0.005, 0.0011) and s["depth_rel"] <= _limit(0.005, 0.0021)
+    assert s["contact_interval_coverage"] >= 0.95
 
 
 def test_main_set_stops_where_the_probe_stops() -> None:

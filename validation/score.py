@@ -24,11 +24,16 @@ from typing import Any
 
 from validation.metrics import COVERAGE_RANGE, TARGETS, passes, score
 
+#: What the analysis takes as the constants' uncertainty: what the probe file states (the
+#: documented defaults where it states nothing), exact (0), or the defaults whatever it states.
+CONSTANTS = ("file", "exact", "defaults")
 
-def analyse_entry(set_dir: str, entry: dict[str, Any], exact: bool = False) -> dict[str, Any]:
-    """Both analyses of one index entry; the impact nearest the true contact is kept. ``exact``:
-    mu, K0 and the gain taken as stated exact, whatever the probe file says."""
+
+def analyse_entry(set_dir: str, entry: dict[str, Any], constants: str = "file") -> dict[str, Any]:
+    """Both analyses of one index entry; the impact nearest the true contact is kept.
+    ``constants``: one of CONSTANTS."""
     from onboard.analysis.pipeline import AnalysisConfig, analyze_trace
+    from onboard.analysis.uncertainty import ConstantsUncertainty
     from onboard.configfiles import load_probe_file
     from onboard.detect import WATER_REST_WINDOW_S, DetectorConfig
     from onboard.errors import SoilprobeError
@@ -48,9 +53,11 @@ def analyse_entry(set_dir: str, entry: dict[str, Any], exact: bool = False) -> d
             t, a = read_trace_csv(path)
         # the probe file's stated uncertainty of its constants, as onboard analyze takes it
         probe, uncertainty = load_probe_file(d / entry["probe"])
-        if exact:
+        if constants == "exact":
             uncertainty = dataclasses.replace(uncertainty, friction_rel=0.0, k0_rel=0.0,
                                               gain_rel=0.0)
+        elif constants == "defaults":
+            uncertainty = ConstantsUncertainty(sensor_delay_s=uncertainty.sensor_delay_s)
     except SoilprobeError as e:
         row["error"] = str(e)
         return row
@@ -82,11 +89,11 @@ def load_subset(set_dir: str | Path, subset: str, ids: list[str] | None = None,
 
 
 def analyse(set_dir: str | Path, entries: list[dict[str, Any]], jobs: int = 2,
-            exact: bool = False) -> list[dict[str, Any]]:
+            constants: str = "file") -> list[dict[str, Any]]:
     """:func:`analyse_entry` over ``entries`` in a pool of ``jobs`` processes, in order."""
     with ProcessPoolExecutor(max_workers=max(jobs, 1)) as ex:
         return list(ex.map(analyse_entry, [str(set_dir)] * len(entries), entries,
-                           [exact] * len(entries)))
+                           [constants] * len(entries)))
 
 
 def _fmt(v: float, pct: bool) -> str:
@@ -145,10 +152,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ids", nargs="*", default=None, help="only these ids")
     p.add_argument("--limit", type=int, default=None, help="only the first N traces")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
-    p.add_argument("--exact-constants", action="store_true",
-                   help="take mu, K0 and the gain as stated exact (uncertainty 0), whatever the "
-                        "probe files say (default: what they say, the documented defaults where "
-                        "they say nothing)")
+    p.add_argument("--constants", default="file", choices=CONSTANTS,
+                   help="the uncertainty of mu, K0 and the gain: what the probe files state "
+                        "(default; the documented defaults where they state nothing), exact, or "
+                        "the defaults whatever they state")
     p.add_argument("--out", default=None, help="write per-trace results and the score (JSON)")
     a = p.parse_args(argv)
     set_dir = Path(a.set)
@@ -161,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"no traces in subset {a.subset!r}\n")
         return 2
     t0 = time.monotonic()
-    results = analyse(set_dir, entries, a.jobs, a.exact_constants)
+    results = analyse(set_dir, entries, a.jobs, a.constants)
     s = score(results, truths)
     targets = a.subset if a.subset in ("perturbed", "water", "stress") else "main"
     sys.stdout.write(f"subset {a.subset}: analysed in {time.monotonic() - t0:.0f} s "

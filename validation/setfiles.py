@@ -87,7 +87,12 @@ def write_drop(out: Path, d: DropOut, dt_s: float) -> list[dict[str, Any]]:
     truth = truth_of(d, n_ff * dt_s, sensor.to_dict(), peak_f, clipped)
     subset = "oom" if d.kind is not None else "main"
     write_csv(out / f"{d.ident}.csv", t, a)
-    (out / f"{d.ident}_probe.toml").write_text(probe_toml(s, comment="the true probe"))
+    # item 4: the true mu and K0 and the gain, stated exact (item 5's perturbed files below state
+    # what they are known to); the out-of-model drops' files state nothing (a user's defaults)
+    (out / f"{d.ident}_probe.toml").write_text(
+        probe_toml(s, comment="the true probe: mu, K0 and the gain exact",
+                   uncertainty=(0.0, 0.0, 0.0)) if subset == "main"
+        else probe_toml(s, comment="the true probe"))
     entries = [{"id": d.ident, "subset": subset, "csv": f"{d.ident}.csv", "truth": f"{d.ident}.json",
                 "probe": f"{d.ident}_probe.toml", "soil_class": truth["soil_class"],
                 "gravity_mps2": s.gravity_mps2, "oom_kind": d.kind}]
@@ -99,7 +104,8 @@ def write_drop(out: Path, d: DropOut, dt_s: float) -> list[dict[str, Any]]:
         write_csv(out / f"{d.ident}_perturbed.csv.gz", tp, ap)
         mu_p, k0_p = float(f"{s.mu * mu_f:.6g}"), float(f"{s.k0 * k0_f:.6g}")
         (out / f"{d.ident}_probe_perturbed.toml").write_text(probe_toml(
-            s, mu_p, k0_p, comment=f"mu x {mu_f:.4f}, k0 x {k0_f:.4f} off the truth"))
+            s, mu_p, k0_p, comment=f"mu x {mu_f:.4f}, k0 x {k0_f:.4f} off the truth",
+            uncertainty=(PERTURB_SIGMA, PERTURB_SIGMA, GAIN_SD)))
         truth["perturbed"] = {"gain": gain, "mu_factor": mu_f, "k0_factor": k0_f,
                               "friction_coefficient": mu_p, "k0": k0_p, "clipped": clipped_p,
                               "csv": f"{d.ident}_perturbed.csv.gz"}

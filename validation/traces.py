@@ -83,14 +83,18 @@ def _fix_gzip_mtime(path: Path) -> None:
 
 
 def probe_toml(spec: DropSpec, mu: float | None = None, k0: float | None = None,
-               comment: str = "") -> str:
-    """A probe file with the keys onboard reads (examples/probe_paper.toml)."""
+               comment: str = "", uncertainty: tuple[float, float, float] | None = None) -> str:
+    """A probe file with the keys onboard reads (examples/probe_paper.toml); ``uncertainty``:
+    the stated relative 1-sd uncertainty of mu, K0 and the gain (none: the keys left out)."""
     lines = [f"# {comment}"] if comment else []
     lines += [f"mass_kg = {spec.mass_kg:.6g}", f"diameter_m = {spec.diameter_m:.6g}",
               f"cone_half_angle_deg = {spec.theta_deg:.6g}",
               f"aftbody_length_m = {spec.aftbody_m:.6g}",
               f"friction_coefficient = {(spec.mu if mu is None else mu):.6g}",
               f"k0 = {(spec.k0 if k0 is None else k0):.6g}"]
+    if uncertainty is not None:
+        lines += [f"friction_coefficient_uncertainty = {uncertainty[0]:g}",
+                  f"k0_uncertainty = {uncertainty[1]:g}", f"gain_uncertainty = {uncertainty[2]:g}"]
     return "\n".join(lines) + "\n"
 
 
