@@ -79,7 +79,7 @@ def test_main_set_with_the_default_uncertainties() -> None:
     entries, truths = load_subset(SET, "main")
     s = score(analyse(SET, entries, jobs=2, constants="defaults"), truths)
     # measured: pooled 97.6 % / 99.1 % (over the range's top with rho0 given; fifteen main draws
-    # 95.4-98.2 % / 98.5-100 %); class 98.3 %, v 0.11 %, z 0.21 %
+    # 95.4-98.2 % / 98.8-100 %); class 98.3 %, v 0.11 %, z 0.21 %
     for mode in ("unknown", "given"):
         assert s["coverage"][mode]["pooled"]["coverage"] >= 0.95, s["coverage"][mode]
     assert s["class_accuracy"] >= 0.96
