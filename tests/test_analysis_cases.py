@@ -239,3 +239,13 @@ def test_the_spacing_splits_a_gravel_from_a_mixed_soil(ratio: float, cls: SoilCl
     three = Spikes(np.array([0.05, 0.08, 0.11]), np.full(3, 50.0), 10.0, 0.3)
     got = classify(fits, three, 0.0, spacing_ratio=ratio)
     assert got.soil_class is cls
+
+
+def test_the_stop_band_takes_the_bias_error_the_bias_has() -> None:
+    # a clay at 16.5 m/s on 1.6 g of noise whose rest reads high: the bias comes from the free
+    # fall alone, but the stop band counted the whole steady rest in the bias's error, too narrow
+    # a band: the stop came 10.4 ms late, the depth 1.9 % long
+    rep, truth = _report("777012-091")
+    # measured: 0.06 ms and +1.7 %
+    assert abs(rep.duration_s - truth["duration_s"]) <= 0.001
+    assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.025)

@@ -48,3 +48,27 @@ def test_a_pulse_too_large_for_a_grain_is_left_out() -> None:
     assert kept.steps == 1 and kept.count == s.count - 1
     assert float(kept.depth_m.max()) < float(z[3600])  # the late one is the one left out
     assert kept.without_steps(7.0, 0.1).steps == 1  # nothing more to leave out
+
+
+def _pulse_at(t: np.ndarray, t_pk: float, height: float) -> np.ndarray:
+    """A 0.4 ms half-sine of ``height`` peaking at ``t_pk`` (s)."""
+    ph = (t - t_pk) / 0.0004 + 0.5
+    return np.where((ph >= 0) & (ph <= 1), height * np.sin(np.pi * np.clip(ph, 0, 1)), 0.0)
+
+
+def test_a_grain_as_the_cone_enters_needs_a_quarter_more_not_twice() -> None:
+    """Within 1 ms of contact a pulse stands 1.25 bars clear (ENTRY_FACTOR), near a stage
+    boundary twice (GUARD_FACTOR): a grain met in the cone's first millimetres at 1.6 bars is
+    found there and not at a boundary; at 1.1 bars it is found at neither."""
+    t = np.arange(4000) / 20000.0
+    v = np.full(t.size, 10.0)
+    z = 10.0 * t
+    noise, scale = 0.2, 10.0  # the bar: 5 noise rms, 1.0 m/s^2
+    for height, at_entry, at_stage in ((1.6, 1, 0), (1.1, 0, 0)):
+        resid = np.random.default_rng(3).normal(0, noise, t.size)
+        resid += _pulse_at(t, 0.0006, height) + _pulse_at(t, 0.0606, height)
+        s = find_spikes(t, z, v, resid, noise, scale, boundaries_m=(0.606,))
+        assert s.threshold_mps2 == 1.0
+        found = np.round(s.depth_m / 10.0, 4)
+        assert (0.0006 in found) == bool(at_entry), (height, found)
+        assert (0.0606 in found) == bool(at_stage), (height, found)
