@@ -243,7 +243,8 @@ def bench_latency(n_drops: int, spacing_s: float = 1.6, v0: float = 5.0) -> dict
     time.sleep(0.2)
     gcs.close()
     # the rest the detector waits for after the stop: the window, then the rest it holds
-    rest = DetectorConfig().rest_window_s + DetectorConfig().rest_hold_s
+    det = DetectorConfig()
+    rest = det.rest_window_s + det.rest_hold_s
     analysis = [float(x) / 1e3 for x in re.findall(r"\((\d+) ms after the impact closed\)", svc.stderr())]
     # each impact's first report (the preliminary one where the analysis sends one) is its latency
     first: dict[int, float] = {}
@@ -256,7 +257,7 @@ def bench_latency(n_drops: int, spacing_s: float = 1.6, v0: float = 5.0) -> dict
     beyond = np.array(lat) - rest
     k = min(len(lat), len(analysis))
     chain = beyond[:k] - np.array(analysis[:k])  # reports and log lines are both in impact order
-    return {"drops": len(board.drops), "reports": full, "reported": len(first), "rest_window_s": rest,
+    return {"drops": len(board.drops), "reports": full, "reported": len(first), "rest_s": rest,
             "p50_ms": float(np.percentile(beyond, 50) * 1e3) if lat else float("nan"),
             "p95_ms": float(np.percentile(beyond, 95) * 1e3) if lat else float("nan"),
             "max_ms": float(beyond.max() * 1e3) if lat else float("nan"),
@@ -312,7 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     if "c" not in skip:
         c = bench_latency(args.drops)
         rss.append(float(c["peak_rss_mb"]))  # type: ignore[arg-type]
-        rest_ms = float(c["rest_window_s"]) * 1e3  # type: ignore[arg-type]
+        rest_ms = float(c["rest_s"]) * 1e3  # type: ignore[arg-type]
         print(f"(c) stop -> 1st report at the GCS, beyond the {rest_ms:.0f} ms of rest (window and "
               f"hold), {c['reports']} full reports of {c['drops']} drops: p50 {c['p50_ms']:.1f} ms, "
               f"p95 {c['p95_ms']:.1f} ms, max {c['max_ms']:.1f} ms (goal p95 <= 50, every drop "

@@ -28,8 +28,7 @@ class DetectorConfig:
 
     def __post_init__(self) -> None:
         for name in ("gravity_mps2", "trigger_g", "free_fall_trigger_g", "pre_s", "rest_window_s",
-                     "rest_hold_s",
-                     "rest_tol_g", "max_impact_s", "slow_trigger_g"):
+                     "rest_hold_s", "rest_tol_g", "max_impact_s", "slow_trigger_g"):
             check(name, getattr(self, name))  # the physical bounds of onboard.bounds
 
     def trigger_mps2(self, level_mps2: float, noise_mps2: float = 0.0) -> float:

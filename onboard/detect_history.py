@@ -43,38 +43,34 @@ class SampleHistory:
         """The newest sample's time (s); the history must not be empty."""
         return float(self._blocks[-1][0][-1])
 
-    def tail(self, want: int) -> tuple[FloatArray, FloatArray]:
-        """The last ``want`` samples (times, values); fewer if it holds fewer."""
-        tail_t: list[FloatArray] = []
-        tail_a: list[FloatArray] = []
+    def _newest(self, want: int) -> tuple[list[tuple[FloatArray, FloatArray]], int]:
+        """The fewest newest blocks that hold ``want`` samples (all, if fewer are held), oldest
+        first, and how many samples they hold."""
+        out: list[tuple[FloatArray, FloatArray]] = []
         have = 0
-        for bt, ba in reversed(self._blocks):
-            tail_t.append(bt)
-            tail_a.append(ba)
-            have += ba.size
+        for block in reversed(self._blocks):
+            out.append(block)
+            have += block[0].size
             if have >= want:
                 break
-        return np.concatenate(tail_t[::-1])[-want:], np.concatenate(tail_a[::-1])[-want:]
+        out.reverse()
+        return out, have
+
+    def tail(self, want: int) -> tuple[FloatArray, FloatArray]:
+        """The last ``want`` samples (times, values); fewer if it holds fewer."""
+        blocks, _ = self._newest(want)
+        return (np.concatenate([bt for bt, _ba in blocks])[-want:],
+                np.concatenate([ba for _bt, ba in blocks])[-want:])
 
     def last_values(self, want: int) -> FloatArray:
         """The last ``want`` values (fewer if it holds fewer), without their times."""
-        tail: list[FloatArray] = []
-        have = 0
-        for _bt, ba in reversed(self._blocks):
-            tail.append(ba)
-            have += ba.size
-            if have >= want:
-                break
-        return np.concatenate(tail[::-1])[-want:]
+        blocks, _ = self._newest(want)
+        return np.concatenate([ba for _bt, ba in blocks])[-want:]
 
     def time_of_last(self, want: int) -> float | None:
         """The time of the ``want``-th sample from the end (s), or None if fewer are held."""
-        have = 0
-        for bt, _ba in reversed(self._blocks):
-            have += bt.size
-            if have >= want:
-                return float(bt[have - want])
-        return None
+        blocks, have = self._newest(want)
+        return float(blocks[0][0][have - want]) if have >= want else None
 
     def drop_last(self, n: int) -> None:
         """Take the newest ``n`` samples off."""

@@ -4,18 +4,13 @@ lifted, and takes the bias from the rest's steady part only."""
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
 import pytest
+from committed_set import load_drop
 
-from onboard.analysis.pipeline import AnalysisConfig, analyze_trace
+from onboard.analysis.pipeline import analyze_trace
 from onboard.analysis.rest_stop import first_stop, steady_end
-from onboard.configfiles import load_probe
-from onboard.tracefile import read_trace_csv
 
-SET = Path(__file__).resolve().parents[1] / "validation" / "set"
 G = 1.625  # the Moon's, m/s^2
 RATE_HZ = 10_000.0
 
@@ -67,13 +62,11 @@ def test_a_tilt_or_a_lift_in_the_held_rest_leaves_speed_and_depth(drop: str, aft
     # committed sands on Earth (0.12 and 0.2 g of noise): 60 ms after the stop the probe tilts
     # 20 degrees (reads 6 % low) or is lifted at 0.05 g. With the rest held 0.3 s and all of it
     # taken for the bias, the lift took the speed 1.1 and 3.3 % off
-    truth = json.loads((SET / f"{drop}.json").read_text())
-    t, a = read_trace_csv(SET / f"{drop}.csv")
+    t, a, cfg, truth = load_drop(drop)
     g = truth["gravity_mps2"]
     after_stop = t > truth["t_contact_s"] + truth["duration_s"] + 0.06
     a = a.copy()
     a[after_stop] += -g * (1.0 - np.cos(np.radians(20.0))) if after == "tilt" else 0.05 * 9.80665
-    cfg = AnalysisConfig(load_probe(SET / f"{drop}_probe.toml"), g, resimulate=False)
     (res,) = analyze_trace(t, a, cfg)
     rep = res.report
     # measured: 043 -0.30 % and -0.39 % either way, 089 +0.05 % and +0.10 %
