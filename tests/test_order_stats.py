@@ -1,4 +1,4 @@
-"""The analysis's median is np.median's value."""
+"""The analysis's median is np.median's value; its robust noise level sees the ADC's step."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from onboard.analysis.order_stats import median
+from onboard.analysis.order_stats import median, quantum, robust_std
 
 
 def test_median_equals_numpy() -> None:
@@ -17,3 +17,21 @@ def test_median_equals_numpy() -> None:
             assert median(x) == float(np.median(x))
     assert math.isnan(median(np.array([1.0, np.nan, 2.0])))
     assert math.isnan(median(np.zeros(0)))
+
+
+def test_noise_under_one_adc_step_is_not_read_as_none() -> None:
+    """White noise of 0.3 LSB on a 16-bit +-500 g ADC leaves most samples on one code: the MAD
+    reads 0, which made a 1-LSB flip 17 ms before contact a clear onset. The level is floored at
+    the quantisation's own, LSB/sqrt(12); noise of 3 LSB is read as before (MAD), within 5 %."""
+    lsb = 2 * 500 * 9.80665 / 65536
+    rng = np.random.default_rng(4)
+    for sd_lsb in (0.3, 3.0):
+        x = np.rint((0.25 * lsb + sd_lsb * lsb * rng.standard_normal(2000)) / lsb) * lsb
+        assert math.isclose(quantum(x), lsb, rel_tol=1e-9)
+        mad = 1.4826 * median(np.abs(x - median(x)))
+        if sd_lsb < 1:
+            assert mad == 0.0 and robust_std(x) == lsb / math.sqrt(12)
+        else:
+            assert robust_std(x) == mad and abs(mad / (sd_lsb * lsb) - 1) < 0.05
+    assert quantum(np.full(10, 3.0)) == 0.0 and robust_std(np.full(10, 3.0)) == 0.0
+    assert math.isnan(robust_std(np.zeros(0)))

@@ -72,3 +72,19 @@ def test_a_grain_as_the_cone_enters_needs_a_quarter_more_not_twice() -> None:
         found = np.round(s.depth_m / 10.0, 4)
         assert (0.0006 in found) == bool(at_entry), (height, found)
         assert (0.0606 in found) == bool(at_stage), (height, found)
+
+
+def test_a_sensor_quieter_than_the_fit_takes_the_fits_error_for_its_noise() -> None:
+    """A noise-free residual: a bump of 1 % of the smooth model's 1000 m/s^2 peak at the cone's
+    burial (what the fit leaves at a slope break) and a 3 % grain pulse mid-trace. With the peak
+    given, the bar is 5 x 0.2 % of it (MODEL_NOISE_SHARE) and only the grain stands; without it
+    the bar is 2.5 % of the mean and the bump reads as a second grain."""
+    t = np.arange(4000) / 20000.0
+    v = np.full(t.size, 10.0)
+    z = 10.0 * t
+    resid = _pulse_at(t, 0.0606, 10.0) + _pulse_at(t, 0.1206, 30.0)
+    quiet = find_spikes(t, z, v, resid, 0.0, 100.0, boundaries_m=(0.606,), peak_mps2=1000.0)
+    assert quiet.threshold_mps2 == 10.0
+    np.testing.assert_allclose(quiet.depth_m, [1.206], atol=2e-3)
+    bare = find_spikes(t, z, v, resid, 0.0, 100.0, boundaries_m=(0.606,))
+    assert bare.threshold_mps2 == 2.5 and bare.count == 2

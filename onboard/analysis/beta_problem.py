@@ -123,6 +123,21 @@ class BetaProblem:
         self._a_tilde = value
         self._sums = None
 
+    def consistent_accel(self, beta: float, x: FloatArray) -> FloatArray:
+        """The specific force (m/s^2) the soil ``x`` at ``beta`` gives when the added-mass term
+        takes its own dv/dt: a = A + B dv/dt with dv/dt = g - a (less the water's share) solved
+        for a, a = (A + B dv/dt(a = 0)) / (1 + B), from the model at dv/dt = 0 and 1. Feeding the
+        model back as a_tilde instead multiplies the noise it holds by B (the added mass over the
+        probe's: 2.6 in validation/cases/5151-058's loose sand) at every pass; this carries none."""
+        fluid = 0.0 if self.data.fluid_mps2 is None else self.data.fluid_mps2
+        base = self.g - fluid  # a_tilde for dv/dt = 0
+        self.a_tilde = np.broadcast_to(base, self.y.shape).astype(np.float64)
+        a0 = self.model(beta, x)
+        self.a_tilde = self.a_tilde - 1.0  # dv/dt = 1
+        b = self.model(beta, x) - a0
+        out: FloatArray = (a0 + b * base) / (1.0 + b)
+        return out
+
     def shift_contact(self, c_m: float) -> None:
         """Move the contact c_m deeper along the measured path (the data's depth origin)."""
         d = self.data

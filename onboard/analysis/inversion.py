@@ -187,7 +187,7 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
         j = int(np.argmin([f.chi2 for f in fits]))
         best = _grid_vertex(prob, law, _GRID, fits, j)
     # errors in variables: the model's own acceleration in the added-mass term from now on
-    prob.a_tilde = prob.model(best.beta, best.x)
+    prob.a_tilde = prob.consistent_accel(best.beta, best.x)
     # the contact, to first order in the depth offset, applied exactly to the data (twice: the
     # first-order step undershoots when the onset fit was far off)
     f4 = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True))
@@ -207,7 +207,7 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
                for d in (-0.03, 0.0, 0.03)]
         keep.extend(pts)
         best = _vertex(prob, law, min(pts, key=lambda f: f.chi2), keep)
-    prob.a_tilde = prob.model(best.beta, best.x)
+    prob.a_tilde = prob.consistent_accel(best.beta, best.x)
     shift_total = f4.shift_m + f5.shift_m + best.shift_m
     n_par = len(law.columns) + (1 if rho0_kgm3 is None else 0)
     best = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True), with_cov=True)

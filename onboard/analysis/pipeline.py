@@ -307,7 +307,7 @@ def _spikes_of(both: InversionResult, t: FloatArray, z: FloatArray, v: FloatArra
     if not math.isfinite(both.beta):
         return Spikes(np.zeros(0), np.zeros(0), math.inf, 0.0)
     zz = z - both.contact_shift_m
-    model = model_curve(both, z, v, t, soil_a, cfg, fluid)
+    model = model_curve(both, z, v, cfg, fluid)
     w = max(1, int(round(0.001 / sample_interval_s(t))))
     resid = soil_a - model
     if clipped is not None:
@@ -316,7 +316,8 @@ def _spikes_of(both: InversionResult, t: FloatArray, z: FloatArray, v: FloatArra
     scale = float(np.mean(np.abs(soil_a))) if soil_a.size else 0.0
     lc = cfg.probe.cone_length_m
     found = find_spikes(t, zz, v, resid, m.noise_mps2, scale,
-                        (lc, lc / math.cos(cfg.probe.theta_rad) ** 2))  # fmt: skip
+                        (lc, lc / math.cos(cfg.probe.theta_rad) ** 2),
+                        float(np.max(model)) if model.size else 0.0)  # fmt: skip
     return found.without_steps(cfg.probe.mass_kg, max(MAX_GRAIN_M, 2.0 * cfg.probe.diameter_m))
 
 

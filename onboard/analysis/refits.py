@@ -186,8 +186,12 @@ def _kinematic_sd(report: SoilReport, impact: Impact, m: MeasuredImpact, clipped
     """1 sd of the impact velocity (m/s), depth (m) and contact time (s): the kinematics' own
     spread (onboard.analysis.uncertainty.kinematic_spread) and a clipped peak's filled area."""
     dt = sample_interval_s(impact.t_s)
+    # the noise's correlation length as the quiet segments measure it (white noise: 1 sample;
+    # the default of 4 made the main set's speed intervals cover 99 % with |error|/sd at 0.77
+    # for the 90th percentile)
     ks = kinematic_spread(m.impact_velocity_mps, report.penetration_depth_m, m.integration_s,
-                          m.contact_sd_s, m.bias_sd_mps2, m.noise_mps2, dt, gain_rel)
+                          m.contact_sd_s, m.bias_sd_mps2, m.noise_mps2, dt, gain_rel,
+                          max(m.noise_corr_samples, 1.0))
     return {"impact_velocity_mps": math.hypot(ks.impact_velocity_mps, clipped_mps),
             "penetration_depth_m": math.hypot(ks.penetration_depth_m, clipped_mps * m.duration_s),
             "t_contact_s": ks.t_contact_s}

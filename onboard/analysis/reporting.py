@@ -28,7 +28,8 @@ from onboard.units import G0_MPS2
 FloatArray = NDArray[np.float64]
 
 
-#: Fit RMS above this share of the mean deceleration marks the fit poor ...
+#: Fit RMS over the noise (in quadrature) above this share of the mean deceleration marks the fit
+#: poor ...
 FIT_POOR_SHARE = 0.08
 #: ... and above this share of the peak in a gravel or a mixed soil, whose fit points between the
 #: grains still hold the pulses too weak to be found: over the eleven main sets their RMS stayed
@@ -139,7 +140,10 @@ def build_report(impact: Impact, m: MeasuredImpact, fit: InversionResult, cls: C
     # a grainy trace's mean holds its pulses (a few spikes to 100 g over a 10 g matrix): its peak
     # is the scale there
     poor = GRAINY_FIT_POOR_SHARE * m.peak_decel_g * G0_MPS2 if grainy else FIT_POOR_SHARE * mean_decel
-    if not fit.success or fit.rms_mps2 > poor:
+    # what the fit leaves over the sensor's noise: a noisy trace fitted down to its noise is no
+    # poor fit (over the committed main set's sands flagged so, the RMS was 1.01-1.06 noise)
+    noise = m.noise_mps2 if math.isfinite(m.noise_mps2) else 0.0
+    if not fit.success or math.sqrt(max(fit.rms_mps2**2 - noise**2, 0.0)) > poor:
         flags.add(Flag.FIT_POOR)
     if cls.confidence < LOW_CONFIDENCE:
         flags.add(Flag.LOW_CONFIDENCE_CLASS)

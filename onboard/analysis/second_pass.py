@@ -42,7 +42,7 @@ def refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: Inversion
     for _ in range(CLIP_REFILLS):
         kin, soil_a = m.kinematics, soil_accel(m, cfg)
         other = other_share(m, cfg, soil_a)
-        curve = model_curve(fit, kin.depth_m, kin.v_mps, kin.t_s, soil_a, cfg, other)
+        curve = model_curve(fit, kin.depth_m, kin.v_mps, cfg, other)
         if other is not None:
             curve = curve + other  # the reading, not the soil's share alone
         model_raw = np.interp(impact.t_s, kin.t_s + m.t_contact_s, curve) * m.scale + m.bias_mps2

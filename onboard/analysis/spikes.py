@@ -109,6 +109,11 @@ class Spikes:
 #: A spike stands this many noise rms clear, and this share of the mean deceleration.
 SPIKE_NOISE_RMS = 5.0
 SPIKE_SHARE = 0.025
+#: The noise is taken as at least this share of the smooth model's peak: the fit's own error (the
+#: filter's smear of a slope break, the contact's placing) is of that order, and a sensor quieter
+#: than it would show it as grains (noise-free sands: up to 2.4 % of the peak at the cone's
+#: burial). The accepted distribution's sensors lie above it (0.2-1 % of the peak).
+MODEL_NOISE_SHARE = 0.002
 #: ... and twice as clear near the stage boundaries (cone buried, the compacted zone's rim
 #: reached) and within GUARD_S of the stop, where the force's slope breaks and the fit, which does
 #: not know the sensor's anti-alias filter, leaves a bump; within GUARD_S of contact, ENTRY_FACTOR
@@ -130,12 +135,14 @@ VALLEY_SHARE = 0.35
 
 
 def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residual_mps2: FloatArray,
-                noise_mps2: float, scale_mps2: float, boundaries_m: tuple[float, ...] = ()) -> Spikes:
+                noise_mps2: float, scale_mps2: float, boundaries_m: tuple[float, ...] = (),
+                peak_mps2: float = 0.0) -> Spikes:
     """Spikes in ``residual_mps2`` (measured minus smooth model, on the kinematics grid).
 
     ``noise_mps2`` is the sensor's white noise; ``scale_mps2`` the typical soil deceleration, against
     which a spike must also be large (a few per cent) so that model error in a smooth soil is not read
     as grains; near contact and the stage ``boundaries_m`` (depths) the bar is higher still.
+    ``peak_mps2``: the smooth model's peak, whose MODEL_NOISE_SHARE the noise is taken as at least.
     """
     n = residual_mps2.size
     if n < 16:
@@ -148,7 +155,7 @@ def find_spikes(t_s: FloatArray, depth_m: FloatArray, v_mps: FloatArray, residua
     # half of it and lift a median), moved up by what the quartile sits below the noise's centre
     base = _running_median(residual_mps2, win, rank=win // 4) + 0.674 * noise_mps2
     hp = residual_mps2 - base
-    thr = max(SPIKE_NOISE_RMS * noise_mps2, SPIKE_SHARE * scale_mps2)
+    thr = max(SPIKE_NOISE_RMS * max(noise_mps2, MODEL_NOISE_SHARE * peak_mps2), SPIKE_SHARE * scale_mps2)
     # spikes closer than ~0.2 ms are one contact smeared by the anti-alias filter
     dist = max(1, int(round(0.0002 / dt)))
     peaks = _peaks(np.where(moving, hp, 0.0), thr, dist)
