@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from onboard.analysis.fitdata import FitData
 from onboard.analysis.kernels import INSIDE, NOT_DEFINITE, PROJECTED, Arrays, layout_arrays, linear_step
 from onboard.analysis.linsolve import Face, LinearSolution, Tie, solve_bounded
-from onboard.analysis.normal import NormalSums
+from onboard.analysis.normal import NormalSums, model_at
 from onboard.physics.geometry import Constants
 from onboard.physics.params import Probe
 from onboard.units import RHO_SOLID_KGM3, RHO_WATER_KGM3
@@ -129,13 +129,13 @@ class BetaProblem:
         for a, a = (A + B dv/dt(a = 0)) / (1 + B), from the model at dv/dt = 0 and 1. Feeding the
         model back as a_tilde instead multiplies the noise it holds by B (the added mass over the
         probe's: 2.6 in validation/cases/5151-058's loose sand) at every pass; this carries none."""
-        fluid = 0.0 if self.data.fluid_mps2 is None else self.data.fluid_mps2
-        base = self.g - fluid  # a_tilde for dv/dt = 0
-        self.a_tilde = np.broadcast_to(base, self.y.shape).astype(np.float64)
-        a0 = self.model(beta, x)
-        self.a_tilde = self.a_tilde - 1.0  # dv/dt = 1
-        b = self.model(beta, x) - a0
-        out: FloatArray = (a0 + b * base) / (1.0 + b)
+        d, k = self.data, Constants.of(self.probe, beta)
+        self.n_evals += 2
+        zero = np.zeros_like(d.depth_m)
+        a0 = model_at(d.depth_m, d.v_mps, zero, self.probe, self.g, k, x)
+        b = model_at(d.depth_m, d.v_mps, zero + 1.0, self.probe, self.g, k, x) - a0
+        dvdt0 = self.g if d.fluid_mps2 is None else self.g - d.fluid_mps2  # at a = 0
+        out: FloatArray = (a0 + b * dvdt0) / (1.0 + b)
         return out
 
     def shift_contact(self, c_m: float) -> None:

@@ -47,48 +47,68 @@ class NormalSums:
 
     def __init__(self, z_m: FloatArray, v_mps: FloatArray, dvdt_mps2: FloatArray, w: FloatArray,
                  y_mps2: FloatArray, probe: Probe, gravity_mps2: float) -> None:
-        th = probe.theta_rad
-        lc = probe.cone_length_m
         self.probe = probe
-        self._kk = axial_factor(probe)
-        self._s = math.sin(th)
-        self._kg = probe.k0 * gravity_mps2
-        z23 = lc / math.cos(th) ** 2
-        i1, i2, i3 = (int(i) for i in np.searchsorted(z_m, (0.0, lc, z23), side="right"))
-        z = np.ascontiguousarray(z_m, dtype=np.float64)
-        c_aft = 2.0 * math.pi * probe.radius_m
-        psi = psi_columns(z, np.ascontiguousarray(v_mps, dtype=np.float64),
-                          np.ascontiguousarray(dvdt_mps2, dtype=np.float64), lc,
-                          probe.aftbody_length_m, c_aft, (i1, i2, i3))  # fmt: skip
-        s2 = slice(i2, i3)
-        u2, z2 = z[s2] - lc, z[s2]
+        self._coef = Coefficients(probe, gravity_mps2)
+        psi, self._i2, self._u2, self._z2, s2 = _psi(z_m, v_mps, dvdt_mps2, probe)
         self._psi = psi
-        self._i2 = i2
         psi_w = psi * w[:, None]
         self._p = psi.T @ psi_w
         self._q = psi_w.T @ y_mps2
-        # stage 2, for A4's frustum term (not a polynomial)
-        self._u2 = np.ascontiguousarray(u2)
-        self._z2 = np.ascontiguousarray(z2)
-        self._sums = sums_arrays(self._p, self._q, _M_CELL_ARRAY, psi_w[s2], u2, z2, w[s2],
-                                 w[s2] * y_mps2[s2])  # fmt: skip
+        self._sums = sums_arrays(self._p, self._q, _M_CELL_ARRAY, psi_w[s2], self._u2, self._z2,
+                                 w[s2], w[s2] * y_mps2[s2])  # fmt: skip
         self._model_in: Arrays | None = None  # for model(), made on first use
 
     def normal(self, k: Constants) -> tuple[FloatArray, FloatArray]:
         """B^T W B and B^T W y for [B | dB/dz] at the beta of ``k``: a 6 x 6 matrix and a 6-vector
         (the columns of B per unit rho_f, sigma_c and rho0 tan(phi), then their depth derivatives)."""
-        return normal_step(self._sums, self._coefficients(k))
+        return normal_step(self._sums, self._coef.at(k))
 
     def model(self, k: Constants, x: FloatArray) -> FloatArray:
         """B x at every fit point (m/s^2) for the soil parameters x = (rho_f, sigma_c, rho0 tan
         phi) at the beta of ``k``: what force_basis(...) @ x gives, from the same sums."""
         if self._model_in is None:
             self._model_in = Arrays(self._psi, self._u2, self._z2)
-        return model_accel(self._model_in, self._i2, _M_CELL_ARRAY, self._coefficients(k),
+        return model_accel(self._model_in, self._i2, _M_CELL_ARRAY, self._coef.at(k),
                            np.ascontiguousarray(x, dtype=np.float64))  # fmt: skip
 
-    def _coefficients(self, k: Constants) -> FloatArray:
-        """The values of M at _M_CELLS, then the 8 constants of A4's frustum term, at beta."""
+
+def model_at(z_m: FloatArray, v_mps: FloatArray, dvdt_mps2: FloatArray, probe: Probe,
+             gravity_mps2: float, k: Constants, x: FloatArray) -> FloatArray:
+    """B x (m/s^2) at depths ``z_m`` (increasing), speeds ``v_mps`` and added-mass accelerations
+    ``dvdt_mps2`` for x at the beta of ``k``, as :meth:`NormalSums.model` gives it, without the
+    normal sums (a model evaluation only: Psi and one pass, no products)."""
+    psi, i2, u2, z2, _ = _psi(z_m, v_mps, dvdt_mps2, probe)
+    return model_accel(Arrays(psi, u2, z2), i2, _M_CELL_ARRAY, Coefficients(probe, gravity_mps2).at(k),
+                       np.ascontiguousarray(x, dtype=np.float64))  # fmt: skip
+
+
+def _psi(z_m: FloatArray, v_mps: FloatArray, dvdt_mps2: FloatArray, probe: Probe
+         ) -> tuple[FloatArray, int, FloatArray, FloatArray, slice]:
+    """Psi at the data, the first stage-2 row, the stage-2 rows' u = Z - Lc and Z, their slice."""
+    th = probe.theta_rad
+    lc = probe.cone_length_m
+    z23 = lc / math.cos(th) ** 2
+    i1, i2, i3 = (int(i) for i in np.searchsorted(z_m, (0.0, lc, z23), side="right"))
+    z = np.ascontiguousarray(z_m, dtype=np.float64)
+    psi = psi_columns(z, np.ascontiguousarray(v_mps, dtype=np.float64),
+                      np.ascontiguousarray(dvdt_mps2, dtype=np.float64), lc,
+                      probe.aftbody_length_m, 2.0 * math.pi * probe.radius_m, (i1, i2, i3))  # fmt: skip
+    s2 = slice(i2, i3)
+    return psi, i2, np.ascontiguousarray(z[s2] - lc), np.ascontiguousarray(z[s2]), s2
+
+
+class Coefficients:
+    """The values of M at _M_CELLS, then the 8 constants of A4's frustum term, at any beta, for one
+    probe and gravity."""
+
+    def __init__(self, probe: Probe, gravity_mps2: float) -> None:
+        self.probe = probe
+        self._kk = axial_factor(probe)
+        self._s = math.sin(probe.theta_rad)
+        self._kg = probe.k0 * gravity_mps2
+
+    def at(self, k: Constants) -> FloatArray:
+        """M's values and the frustum constants at the beta of ``k``."""
         mp = self.probe.mass_kg
         mu = self.probe.friction_coefficient / mp
         k0 = self._kk * self._s / mp  # inertia: K sin(theta) (F v^2 + V dv/dt)
