@@ -29,7 +29,12 @@ def truth_of(drop: str) -> dict[str, Any]:
 
 def load_drop(drop: str) -> tuple[NDArray[np.float64], NDArray[np.float64], AnalysisConfig,
                                   dict[str, Any]]:
-    """(time s, reading m/s^2, the analysis configuration, the truth) of ``drop``."""
+    """(time s, reading m/s^2, the analysis configuration, the truth) of ``drop``. The probe's
+    constants carry the documented default uncertainty (mu and K0 20 %, the gain 1 %) whatever
+    the file states (the main drops' state them exact): the tests on these drops exercise the
+    gain's reading off the quiet segments and the constants' refits, which exact constants skip
+    (a tilt or a lift in the held rest moves the speed 0.30 % through the gain; 0.01 % stated
+    exact)."""
     truth = truth_of(drop)
     t, a = read_trace_csv(SET / f"{drop}.csv")
     cfg = AnalysisConfig(load_probe(SET / f"{drop}_probe.toml"), truth["gravity_mps2"],
