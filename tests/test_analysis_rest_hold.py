@@ -69,6 +69,6 @@ def test_a_tilt_or_a_lift_in_the_held_rest_leaves_speed_and_depth(drop: str, aft
     a[after_stop] += -g * (1.0 - np.cos(np.radians(20.0))) if after == "tilt" else 0.05 * 9.80665
     (res,) = analyze_trace(t, a, cfg)
     rep = res.report
-    # measured: 043 -0.30 % and -0.39 % either way, 089 +0.05 % and +0.10 %
+    # measured: 043 -0.30 % and -0.37 % either way, 089 +0.05 % and +0.10 %
     assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.005)
     assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.006)
