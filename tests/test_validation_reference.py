@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import csv
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -142,6 +143,12 @@ def test_sensor_quantises_saturates_and_adds_bias() -> None:
     assert np.allclose(a / lsb, np.rint(a / lsb))
     assert a[-10:] == pytest.approx(9.81 + 0.4, abs=lsb)
     assert np.diff(t) == pytest.approx(np.full(t.size - 1, 1e-4))
+    # a 12-bit ADC (make_set --adc-bits 12): 16 times the step, the same rail
+    _, a12, clipped12 = read_out(fine, dt, dataclasses.replace(spec, bits=12), noise_seed=1)
+    lsb12 = 2 * 200 * G0 / 4096
+    assert clipped12 and a12.max() == pytest.approx(200 * G0 - lsb12, abs=1e-9)
+    assert np.allclose(a12 / lsb12, np.rint(a12 / lsb12))
+    assert a12[-10:] == pytest.approx(9.81 + 0.4, abs=lsb12 / 2)
 
 
 def _index() -> dict:

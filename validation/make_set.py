@@ -87,11 +87,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--noise-scale", type=float, default=1.0, metavar="K",
                    help="every drop's noise times K: a sensor quieter (K < 1) or louder than the "
                         "distribution's; the grains kept are still those visible at K = 1")
+    p.add_argument("--adc-bits", type=int, default=16, metavar="N",
+                   help="the ADC's bits over the full scale (default 16, the distribution's)")
     a = p.parse_args(argv)
     if not 0 < a.dt <= 2e-6:
         p.error(f"--dt: must be in (0, 2e-6] s, got {a.dt}")
     if not (a.noise_scale >= 0 and math.isfinite(a.noise_scale)):
         p.error(f"--noise-scale: must be a finite number >= 0, got {a.noise_scale}")
+    if not 8 <= a.adc_bits <= 24:
+        p.error(f"--adc-bits: must be in 8..24, got {a.adc_bits}")
     out = set_folder(a)
     t_start = time.monotonic()
     rng = np.random.default_rng(a.seed)
@@ -105,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
 
     def main_sink(i: int, col: np.ndarray, t_stop: float, depth: float, rows: list[tuple[Any, ...]]) -> None:
         entries.extend(write_drop(out, DropOut(f"{i:03d}", drops[i], col, t_stop, depth, rows,
-                                               perturbed=True, noise_scale=a.noise_scale), a.dt))
+                                               perturbed=True, noise_scale=a.noise_scale,
+                                               adc_bits=a.adc_bits), a.dt))
 
     fine_runs(drops, lambda idx: Extras([drops[i].layout for i in idx],
                                         np.array([drops[i].min_accel_mps2 for i in idx])),
@@ -127,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
         d = oom_drops[i]
         entries.extend(write_drop(out, DropOut(f"o{i:02d}", d.base, col, t_stop, depth, rows,
                                                kind=d.kind, params=d.params,
-                                               noise_scale=a.noise_scale), a.dt))
+                                               noise_scale=a.noise_scale, adc_bits=a.adc_bits),
+                                       a.dt))
 
     if bases:
         fine_runs(bases, oom_extras, a.dt, oom_sink, t_max_floor_s=3.0)

@@ -1,7 +1,8 @@
 """This reference's own accelerometer chain, applied to the fine-step specific force.
 
 anti-alias Butterworth (order 1 or 2, on the fine-step signal) -> decimation to fs -> gain ->
-white noise -> bias -> 16-bit quantisation over +-full scale, which saturates at the end codes.
+white noise -> bias -> quantisation (16 bits unless said) over +-full scale, which saturates at the
+end codes.
 """
 
 from __future__ import annotations
@@ -15,7 +16,6 @@ from scipy.signal import butter, sosfilt
 
 Arr = NDArray[np.float64]
 G0_MPS2 = 9.80665
-CODES = 65536
 
 
 @dataclass(frozen=True, slots=True)
@@ -32,9 +32,13 @@ class SensorSpec:
     full_scale_mps2: float
     gain: float = 1.0
     decim_phase: int = 0
+    bits: int = 16
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        d = asdict(self)
+        if d["bits"] == 16:  # the distribution's: the committed sets' truth files as they were
+            del d["bits"]
+        return d
 
 
 def anti_alias(fine: Arr, dt_fine_s: float, spec: SensorSpec) -> Arr:
@@ -60,8 +64,9 @@ def read_out(fine: Arr, dt_fine_s: float, spec: SensorSpec, noise_seed: int
     x = spec.gain * filt[idx]
     rng = np.random.default_rng(noise_seed)
     x = x + spec.noise_rms_mps2 * rng.standard_normal(x.size) + spec.bias_mps2
-    lsb = 2 * spec.full_scale_mps2 / CODES
+    codes = 1 << spec.bits
+    lsb = 2 * spec.full_scale_mps2 / codes
     code = np.rint(x / lsb)
-    clipped = bool(np.any(code >= CODES // 2 - 1) or np.any(code <= -CODES // 2))
-    code = np.clip(code, -CODES // 2, CODES // 2 - 1)
+    clipped = bool(np.any(code >= codes // 2 - 1) or np.any(code <= -codes // 2))
+    code = np.clip(code, -codes // 2, codes // 2 - 1)
     return idx.astype(np.float64) * dt_fine_s, np.asarray(code * lsb, dtype=np.float64), clipped

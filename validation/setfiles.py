@@ -36,6 +36,7 @@ class DropOut:
     kind: str | None = None
     params: dict[str, Any] = field(default_factory=dict)
     noise_scale: float = 1.0  # the sensor's noise over the distribution's (a quieter part: < 1)
+    adc_bits: int = 16  # the ADC's bits (the distribution's: 16)
 
 
 def truth_of(d: DropOut, t_contact: float, sensor: dict[str, Any], peak_f: float, clipped: bool
@@ -83,7 +84,7 @@ def write_drop(out: Path, d: DropOut, dt_s: float) -> list[dict[str, Any]]:
             if d.kind == "rebound" else None)
     fine, n_ff = fine_signal(s, d.column, d.t_stop_s, offset, rest, tail, dt_s)
     noise = d.noise_scale * d.drop.noise_rms_mps2
-    sensor = sensor_of(s, noise)
+    sensor = sensor_of(s, noise, bits=d.adc_bits)
     t, a, clipped = read(fine, sensor, s.seed + 7, dt_s)
     peak_f = float(np.max(anti_alias(fine, dt_s, sensor)))
     truth = truth_of(d, n_ff * dt_s, sensor.to_dict(), peak_f, clipped)
@@ -102,7 +103,7 @@ def write_drop(out: Path, d: DropOut, dt_s: float) -> list[dict[str, Any]]:
         rng = np.random.default_rng(s.seed + 5)
         gain = 1.0 + GAIN_SD * float(rng.standard_normal())
         mu_f, k0_f = (float(np.exp(PERTURB_SIGMA * rng.standard_normal())) for _ in range(2))
-        tp, ap, clipped_p = read(fine, sensor_of(s, noise, gain), s.seed + 7, dt_s)
+        tp, ap, clipped_p = read(fine, sensor_of(s, noise, gain, d.adc_bits), s.seed + 7, dt_s)
         write_csv(out / f"{d.ident}_perturbed.csv.gz", tp, ap)
         mu_p, k0_p = float(f"{s.mu * mu_f:.6g}"), float(f"{s.k0 * k0_f:.6g}")
         (out / f"{d.ident}_probe_perturbed.toml").write_text(probe_toml(

@@ -47,9 +47,10 @@ def fine_signal(spec: DropSpec, penetration: NDArray[np.float32], t_stop_s: floa
     return np.concatenate([sig, np.full(pad, sig[-1])]), n_ff
 
 
-def sensor_of(spec: DropSpec, noise_rms_mps2: float, gain: float = 1.0) -> SensorSpec:
+def sensor_of(spec: DropSpec, noise_rms_mps2: float, gain: float = 1.0, bits: int = 16
+              ) -> SensorSpec:
     return SensorSpec(spec.fs_hz, spec.aa_order, spec.aa_fc_hz, noise_rms_mps2, spec.bias_mps2,
-                      spec.full_scale_mps2, gain, 0)
+                      spec.full_scale_mps2, gain, 0, bits)
 
 
 def read(fine: Arr, sensor: SensorSpec, noise_seed: int, dt_s: float = FINE_DT_S
