@@ -27,6 +27,7 @@ from onboard.detect_levels import split_noise as _split_noise
 from onboard.detect_levels import window_stats
 from onboard.detect_rest import rest_center_mps2, rest_tolerances, rest_windows, stuck_start
 from onboard.impact import Flag, Impact
+from onboard.quantisation import quantum
 from onboard.units import G0_MPS2
 
 FloatArray = NDArray[np.float64]
@@ -58,6 +59,9 @@ class ImpactDetector:
         # the level may follow the first part of its rise
         self._recent_levels: deque[float] = deque(maxlen=SLOW_BASE_WINDOWS)
         self._noise = 0.0  # white-noise rms (m/s^2) of the quiet stream before the trigger
+        # the ADC's step (m/s^2), read off the stream's first level window once (None: not yet):
+        # noise under it makes the MAD read 0 (onboard.quantisation)
+        self._step: float | None = None
         self._run_a: list[FloatArray] = []  # samples of the current rest-candidate run, earlier blocks
         self._run_t: list[FloatArray] = []
         self._to_level = 0  # samples still to come before the level is next computed
@@ -247,7 +251,7 @@ class ImpactDetector:
         x = a[start:start + n * w - head]
         if head:  # tested against this same level already: no trigger among them
             x = np.concatenate([self._history.last_values(head), x])
-        peaks, levels, noises = window_stats(x, w)
+        peaks, levels, noises = window_stats(x, w, self._step or 0.0)
         slow = cfg.slow_trigger_g * G0_MPS2 if cfg.slow_trigger_g > 0 else math.inf
         done = 0
         for peak, new, noise in zip(peaks, levels, noises, strict=True):
@@ -327,11 +331,12 @@ class ImpactDetector:
 
     def _stuck_from(self, x: FloatArray) -> int | None:
         """Where, in the held rest's next samples ``x``, a reading that has stopped varying began
-        (STUCK_SAMPLES equal values in a row on a sensor whose quiet stream showed noise: a stuck
-        sensor, or a replay's padding of exact +g), as an index into ``x`` (negative: that many
-        samples back, already in the record); None if none. Keeps the run going into the next
-        block."""
-        if x.size == 0 or not self._noise > 0:
+        (STUCK_SAMPLES equal values in a row on a sensor whose quiet stream showed noise of a step
+        or more: a stuck sensor, or a replay's padding of exact +g), as an index into ``x``
+        (negative: that many samples back, already in the record); None if none. Keeps the run
+        going into the next block."""
+        # on a stream whose noise lies under the ADC's step a rest sits on one code for long runs
+        if x.size == 0 or not self._noise > 0 or self._noise < (self._step or 0.0):
             return None
         began, self._same_value, self._same_run = stuck_start(x, self._same_value, self._same_run)
         return began
@@ -361,7 +366,9 @@ class ImpactDetector:
             if math.isfinite(self._level):
                 self._recent_levels.append(self._level)
             self._level = new
-            self._noise = _split_noise(x)
+            if self._step is None:
+                self._step = quantum(x)
+            self._noise = _split_noise(x, self._step)
 
     def _trim_quiet(self) -> None:
         """Drop the history that no later trigger, slow onset or level can need: what is older than

@@ -10,8 +10,12 @@ per-window forms agree exactly, bit for bit.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
+
+from onboard.quantisation import quantised_sd
 
 FloatArray = NDArray[np.float64]
 
@@ -26,13 +30,19 @@ def median(x: FloatArray) -> float:
     return float(np.partition(x, k)[k])
 
 
-def split_noise(x: FloatArray) -> float:
+def split_noise(x: FloatArray, step: float = 0.0) -> float:
     """Robust noise rms of a quiet window (m/s^2): the smaller of its two halves' median absolute
-    deviations, so a release (a step from +g to 0) inside the window does not pass for noise."""
+    deviations, so a release (a step from +g to 0) inside the window does not pass for noise. On
+    an ADC ``step`` the noise does not cover, each half's is the sd of its values near its median
+    (onboard.quantisation.quantised_sd): the MAD reads 0 there."""
     if x.size < 8:
         return 0.0
     h = x.size // 2
-    return MAD_TO_RMS * min(median(np.abs(p - median(p))) for p in (x[:h], x[h:]))
+    out = math.inf
+    for p in (x[:h], x[h:]):
+        c = median(p)
+        out = min(out, quantised_sd(p, c, MAD_TO_RMS * median(np.abs(p - c)), step))
+    return out
 
 
 def _row_medians(x: FloatArray, scratch: bool = False) -> FloatArray:
@@ -48,17 +58,23 @@ def _row_mads(x: FloatArray) -> FloatArray:
     return _row_medians(np.abs(x - _row_medians(x)[:, None]), scratch=True)
 
 
-def window_stats(x: FloatArray, window: int) -> tuple[list[float], list[float], list[float]]:
+def window_stats(x: FloatArray, window: int, step: float = 0.0
+                 ) -> tuple[list[float], list[float], list[float]]:
     """For each whole ``window`` of ``x`` (``x.size`` a multiple of it, ``window`` >= 8): its
-    maximum, its :func:`median` and its :func:`split_noise`, as floats equal to the per-window
-    ones."""
+    maximum, its :func:`median` and its :func:`split_noise` (on the ADC ``step``), as floats equal
+    to the per-window ones."""
     rows = x.reshape(-1, window)
     h = window // 2
     if window % 2 == 0:  # the halves of equal size: all of them as the rows of one array
         noise = MAD_TO_RMS * _row_mads(x.reshape(-1, h)).reshape(-1, 2).min(axis=1)
     else:
         noise = MAD_TO_RMS * np.minimum(_row_mads(rows[:, :h]), _row_mads(rows[:, h:]))
-    return rows.max(axis=1).tolist(), _row_medians(rows).tolist(), noise.tolist()
+    out = noise.tolist()
+    if step > 0:
+        # a half under one step takes the per-window path (the MAD may read 0 there)
+        for i in np.flatnonzero(noise < step):
+            out[i] = split_noise(rows[i], step)
+    return rows.max(axis=1).tolist(), _row_medians(rows).tolist(), out
 
 
 def count_missing(t_s: FloatArray) -> int:

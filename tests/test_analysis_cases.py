@@ -287,3 +287,17 @@ def test_a_sand_on_a_quiet_sensor_has_no_grains(name: str) -> None:
     assert "fit_poor" not in rep.flags
     lo, hi = rep.intervals["phi_deg"]
     assert lo <= truth["phi_deg"] <= hi
+
+
+@pytest.mark.parametrize("name", ["5151b12-033", "5151b12-077"])
+def test_a_rest_that_flickers_by_one_adc_step_is_a_rest(name: str) -> None:
+    # mixed soils (on the Moon, on Earth) read by a 12-bit ADC over +-500 g: a step of 0.96 or
+    # 2.4 m/s^2 over 0.47 or 0.76 m/s^2 of noise. The quiet stream's MAD read 0, the rest's
+    # flicker by a step either side of +g broke the detector's band, and the impact closed
+    # no_rest; its rest's flicker then read as grains 0.15-0.28 mm apart (a gravel)
+    rep, truth = _report_stated(name)
+    # measured: mixed at 0.88 and 0.65, grain 15.9 mm (16.0) and 9.7 mm (9.5), v -0.03 and
+    # -0.09 %, no flags
+    assert "no_rest" not in rep.flags and rep.soil_class == "mixed"
+    assert rep.grain_size_mm == pytest.approx(truth["grain"]["d_mm"], rel=0.1)
+    assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.005)

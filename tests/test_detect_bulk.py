@@ -106,10 +106,15 @@ def _same(got: list[Impact], ref: list[Impact]) -> None:
 
 @pytest.fixture(scope="module")
 def streams() -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    return {"air": _air_stream(), "water": _water_stream()}
+    t, a = _air_stream()
+    # the same on a 12-bit ADC over +-500 g: a step of 2.4 m/s^2 over 0.5 m/s^2 of noise, most
+    # quiet samples on one code (the level windows' noise from their values near the median)
+    step = 2 * 500 * G0_MPS2 / 4096
+    coarse = np.rint(a / step) * step
+    return {"air": (t, a), "water": _water_stream(), "coarse": (t, coarse)}
 
 
-@pytest.mark.parametrize("stream", ["air", "water"])
+@pytest.mark.parametrize("stream", ["air", "water", "coarse"])
 @pytest.mark.parametrize("sizes", [[1], [7], [115], [400], [401], [799], [4096], [58880], [10**7],
                                    "random"])
 def test_bulk_finds_what_the_window_by_window_path_finds(
@@ -120,9 +125,10 @@ def test_bulk_finds_what_the_window_by_window_path_finds(
     calls = []
     real = detect_levels.window_stats
 
-    def counting(x: np.ndarray, w: int) -> tuple[list[float], list[float], list[float]]:
+    def counting(x: np.ndarray, w: int, step: float = 0.0
+                 ) -> tuple[list[float], list[float], list[float]]:
         calls.append(x.size // w)
-        return real(x, w)
+        return real(x, w, step)
 
     monkeypatch.setattr("onboard.detect.window_stats", counting)
     cuts = _cuts(t.size, sizes)
@@ -135,10 +141,10 @@ def test_bulk_finds_what_the_window_by_window_path_finds(
     # air: the 5 g and 12 g knocks (the analysis tells them from impacts), four drops, the slow
     # onset, each with its whole pre_s window; water: the splash (a jump of 1.2 g from free fall)
     # and the slow onset in mud
-    assert len(ref) == (7 if stream == "air" else 2)
+    assert len(ref) == (2 if stream == "water" else 7)
     assert all(imp.i_contact == round(DetectorConfig().pre_s * imp.sample_rate_hz) for imp in ref)
     # the level windows went the bulk way, most of the quiet stream's when the blocks are long
-    w = 400 if stream == "air" else 40
+    w = 40 if stream == "water" else 400
     assert sum(calls) > 0
     if min((j - i for i, j in cuts[:-1]), default=t.size) >= 4096:
         assert sum(calls) * w > 0.5 * t.size
@@ -155,3 +161,9 @@ def test_window_stats_equal_the_per_window_figures() -> None:
             assert peaks[k] == float(win.max())
             assert levels[k] == median(win)
             assert noises[k] == split_noise(win)
+    step = 0.5  # quantised over a step the noise does not cover: the per-window path's figures
+    x = np.rint(rng.normal(9.81, 0.15, 7 * 400) / step) * step
+    peaks, levels, noises = window_stats(x, 400, step)
+    for k in range(7):
+        win = x[k * 400:(k + 1) * 400]
+        assert noises[k] == split_noise(win, step) and noises[k] >= step / np.sqrt(12)

@@ -12,6 +12,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from onboard.quantisation import quantised_sd, quantum
+
 FloatArray = NDArray[np.float64]
 
 
@@ -30,17 +32,11 @@ def median(x: FloatArray) -> float:
 
 def robust_std(x: FloatArray) -> float:
     """The standard deviation of normal noise in ``x`` from its median absolute deviation
-    (1.4826 MAD): what a few outliers or a step leave alone; not below the quantisation's own
-    (:func:`quantum` / sqrt(12)). NaN for an empty ``x``."""
+    (1.4826 MAD): what a few outliers or a step leave alone. On a grid coarser than that
+    (an ADC step the noise does not cover), the sd of the values near the median, at least the
+    step over sqrt(12) (onboard.quantisation). NaN for an empty ``x``."""
     if not x.size:
         return math.nan
-    # noise under one step of the ADC leaves most samples on one code: the MAD reads 0 there
-    return max(1.4826 * median(np.abs(x - median(x))), quantum(x) / math.sqrt(12.0))
-
-
-def quantum(x: FloatArray) -> float:
-    """The step of the grid the values of ``x`` lie on (the ADC's least significant bit, in the
-    units of ``x``): the smallest gap between distinct values. 0 for fewer than two distinct
-    values; for values on no grid, a gap far under their noise."""
-    u = np.unique(x)
-    return float(np.min(np.diff(u))) if u.size > 1 else 0.0
+    centre = median(x)
+    mad_sd = 1.4826 * median(np.abs(x - centre))
+    return quantised_sd(x, centre, mad_sd, quantum(x))
