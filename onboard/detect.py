@@ -13,7 +13,6 @@ window and the held rest after the stop.
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,13 +20,11 @@ from numpy.typing import NDArray
 from onboard.detect_config import WATER_REST_WINDOW_S as WATER_REST_WINDOW_S
 from onboard.detect_config import DetectorConfig as DetectorConfig
 from onboard.detect_history import SampleHistory
+from onboard.detect_levels import QuietLevel, window_stats
 from onboard.detect_levels import count_missing as count_missing
 from onboard.detect_levels import median as _median
-from onboard.detect_levels import split_noise as _split_noise
-from onboard.detect_levels import window_stats
-from onboard.detect_rest import rest_center_mps2, rest_tolerances, rest_windows, stuck_start
+from onboard.detect_rest import first_rest, rest_center_mps2, rest_tolerances, stuck_start
 from onboard.impact import Flag, Impact
-from onboard.quantisation import quantum
 from onboard.units import G0_MPS2
 
 FloatArray = NDArray[np.float64]
@@ -54,14 +51,7 @@ class ImpactDetector:
         self._hold_left: int | None = None
         # the held rest's last value and how many samples in a row have read it exactly
         self._same_value, self._same_run = math.nan, 0
-        self._level = math.nan  # quiet-stream level (m/s^2) before the trigger
-        # the levels of the last few windows: a slow onset is measured from the lowest of them, as
-        # the level may follow the first part of its rise
-        self._recent_levels: deque[float] = deque(maxlen=SLOW_BASE_WINDOWS)
-        self._noise = 0.0  # white-noise rms (m/s^2) of the quiet stream before the trigger
-        # the ADC's step (m/s^2), read off the stream's first level window once (None: not yet):
-        # noise under it makes the MAD read 0 (onboard.quantisation)
-        self._step: float | None = None
+        self._quiet = QuietLevel()  # the quiet stream's level and noise before the trigger
         self._run_a: list[FloatArray] = []  # samples of the current rest-candidate run, earlier blocks
         self._run_t: list[FloatArray] = []
         self._to_level = 0  # samples still to come before the level is next computed
@@ -133,7 +123,7 @@ class ImpactDetector:
         cfg = self.config
         g = cfg.gravity_mps2
         if self._armed_at is None:
-            if self.bulk and math.isfinite(self._level):  # a level, so a rate, is known
+            if self.bulk and math.isfinite(self._quiet.level):  # a level, so a rate, is known
                 start = self._quiet_windows(t, a, start)
                 if start == t.size:
                     return start
@@ -141,7 +131,7 @@ class ImpactDetector:
         # collecting: look for a run of rest samples lasting rest_window_s
         seg_t, seg_a = t[start:], a[start:]
         tol_sample, tol_mean, tol_trend = self._rest_tolerances()
-        center = rest_center_mps2(g, self._level)
+        center = rest_center_mps2(g, self._quiet.level)
         if self._hold_left is not None:
             # the rest is held while it lasts, up to rest_hold_s, so the analysis sees more of it
             # (a last slow creep at low gravity can pass the window for rest): until a knock or a
@@ -175,10 +165,10 @@ class ImpactDetector:
                 self._run_a, self._run_t = [], []
             brk = np.flatnonzero(~quiet[idx:])
             run_end = idx + int(brk[0]) if brk.size else seg_t.size
-            end = self._rest_end(seg_t[idx:run_end], seg_a[idx:run_end], n_win, center, tol_mean,
-                                 tol_trend)
-            if end is not None:
-                end += idx
+            found = first_rest(self._run_t, self._run_a, seg_t[idx:run_end], seg_a[idx:run_end],
+                               n_win, center, tol_mean, tol_trend)
+            if found is not None:
+                end, self._rest_since = found[0] + idx, found[1]
                 self._history.append(seg_t[:end], seg_a[:end])
                 if cfg.rest_hold_s > 0.0:
                     self._hold_left = max(int(round(cfg.rest_hold_s * self._rate_hz)), 1) \
@@ -215,8 +205,8 @@ class ImpactDetector:
             self._history.append(t[start:], a[start:])
             return t.size
         stop = t.size if self._to_level <= 0 else min(t.size, start + self._to_level)
-        if math.isfinite(self._level):
-            above = np.flatnonzero(a[start:stop] > self._level + self._trigger_mps2())
+        if math.isfinite(self._quiet.level):
+            above = np.flatnonzero(a[start:stop] > self._quiet.level + self._trigger_mps2())
             if above.size:
                 i = start + int(above[0])
                 self._history.append(t[start:i], a[start:i])
@@ -251,18 +241,18 @@ class ImpactDetector:
         x = a[start:start + n * w - head]
         if head:  # tested against this same level already: no trigger among them
             x = np.concatenate([self._history.last_values(head), x])
-        peaks, levels, noises = window_stats(x, w, self._step or 0.0)
+        q = self._quiet
+        peaks, levels, noises = window_stats(x, w, q.step or 0.0)
         slow = cfg.slow_trigger_g * G0_MPS2 if cfg.slow_trigger_g > 0 else math.inf
         done = 0
         for peak, new, noise in zip(peaks, levels, noises, strict=True):
             # the same float expressions as _scan_quiet, _slow_onset and _update_level
             trigger = self._trigger_mps2()
-            rise = max(slow, 6.0 * self._noise)
-            if peak > self._level + trigger or new > min([self._level, *self._recent_levels]) + rise:
+            rise = max(slow, 6.0 * q.noise)
+            if peak > q.level + trigger or new > q.base() + rise:
                 break  # a trigger or a slow onset: _scan_quiet arms it
-            if new <= self._level + 0.25 * trigger:
-                self._recent_levels.append(self._level)
-                self._level, self._noise = new, noise
+            if q.follows(new, trigger):
+                q.take(new, noise)
             done += 1
         if done == 0:
             return start
@@ -282,11 +272,11 @@ class ImpactDetector:
         median) ``slow_trigger_g`` (and 6 noise rms) above the lowest recent level. The impact is
         armed where the samples last rose through half that; True if armed."""
         cfg = self.config
-        if cfg.slow_trigger_g <= 0 or not math.isfinite(self._level) or window is None:
+        if cfg.slow_trigger_g <= 0 or not math.isfinite(self._quiet.level) or window is None:
             return False
         want = self._level_window()
-        rise = max(cfg.slow_trigger_g * G0_MPS2, 6.0 * self._noise)
-        base = min([self._level, *self._recent_levels])
+        rise = max(cfg.slow_trigger_g * G0_MPS2, 6.0 * self._quiet.noise)
+        base = self._quiet.base()
         if window[0].size < want or window[1] <= base + rise:
             return False
         # armed where the rise, walked back from now over three windows, crossed half of it (not
@@ -300,7 +290,7 @@ class ImpactDetector:
         return True
 
     def _rest_tolerances(self) -> tuple[float, float, float]:
-        return rest_tolerances(self.config, self._noise, self._rest_window_samples())
+        return rest_tolerances(self.config, self._quiet.noise, self._rest_window_samples())
 
     def _rest_window_samples(self) -> int:
         """Samples in a rest window (``rest_window_s`` at the stream's rate)."""
@@ -308,26 +298,8 @@ class ImpactDetector:
             return 64
         return max(int(round(self.config.rest_window_s * self._rate_hz)), 2)
 
-    def _rest_end(self, run_t: FloatArray, run_a: FloatArray, n_win: int, center: float,
-                  tol_mean: float, tol_trend: float) -> int | None:
-        """Where, in this block's part of a rest-candidate run, a rest window first completes (an
-        index past its last sample), or None. Earlier blocks' part of the run counts too."""
-        prev = sum(p.size for p in self._run_a)
-        if prev + run_a.size < n_win:
-            return None
-        r = np.concatenate([*self._run_a, run_a]) if self._run_a else run_a
-        rt = np.concatenate([*self._run_t, run_t]) if self._run_t else run_t
-        ok = rest_windows(r, n_win, center, tol_mean, tol_trend)
-        # a window that ended in an earlier block was checked there already
-        ok = ok[ok + n_win > prev]
-        if ok.size == 0:
-            return None
-        j = int(ok[0])
-        self._rest_since = float(rt[j])
-        return j + n_win - prev
-
     def _trigger_mps2(self) -> float:
-        return self.config.trigger_mps2(self._level, self._noise)
+        return self.config.trigger_mps2(self._quiet.level, self._quiet.noise)
 
     def _stuck_from(self, x: FloatArray) -> int | None:
         """Where, in the held rest's next samples ``x``, a reading that has stopped varying began
@@ -336,7 +308,8 @@ class ImpactDetector:
         (negative: that many samples back, already in the record); None if none. Keeps the run
         going into the next block."""
         # on a stream whose noise lies under the ADC's step a rest sits on one code for long runs
-        if x.size == 0 or not self._noise > 0 or self._noise < (self._step or 0.0):
+        noise = self._quiet.noise
+        if x.size == 0 or not noise > 0 or noise < (self._quiet.step or 0.0):
             return None
         began, self._same_value, self._same_run = stuck_start(x, self._same_value, self._same_run)
         return began
@@ -353,22 +326,15 @@ class ImpactDetector:
         return x, _median(x)
 
     def _update_level(self, window: tuple[FloatArray, float] | None = None) -> None:
-        """Track the quiet level: the median of the last ~20 ms (robust to spikes), and its noise
-        (``window``: those samples and their median, if already taken). A rise of more than a
-        quarter of the trigger is not followed, so a slow onset cannot drag the level up until it
-        never triggers; a fall (release into free fall) is followed at once."""
+        """Track the quiet level (QuietLevel: the median of the last ~20 ms, robust to spikes, and
+        its noise; ``window``: those samples and their median, if already taken)."""
         if window is None:
             window = self._level_sample()
         if window is None:
             return
         x, new = window
-        if not math.isfinite(self._level) or new <= self._level + 0.25 * self._trigger_mps2():
-            if math.isfinite(self._level):
-                self._recent_levels.append(self._level)
-            self._level = new
-            if self._step is None:
-                self._step = quantum(x)
-            self._noise = _split_noise(x, self._step)
+        if self._quiet.follows(new, self._trigger_mps2()):
+            self._quiet.take_window(x, new)
 
     def _trim_quiet(self) -> None:
         """Drop the history that no later trigger, slow onset or level can need: what is older than
@@ -406,15 +372,12 @@ class ImpactDetector:
         # the rest segment is the new quiet level; keep it as pre-trigger history of the next impact
         keep = t >= t[-1] - self.config.pre_s
         self._history.replace(t[keep], a[keep])
-        self._level = math.nan  # the rest is the new quiet level
-        self._recent_levels.clear()
+        self._quiet.restart()  # the rest is the new quiet level
         self._update_level()
         self._to_level = self._level_window()
         return imp
 
 
-#: A slow onset is measured from the lowest level of this many windows (~100 ms) before it.
-SLOW_BASE_WINDOWS = 5
 #: Whole level windows a quiet block must hold to take their figures at once (fewer: one by one).
 BULK_MIN_WINDOWS = 1
 

@@ -1,5 +1,6 @@
 """The quiet-level statistics of the impact detector (onboard.detect), one window at a time or for
-many whole windows at once, and the samples a time base misses (pure: arrays in, numbers out).
+many whole windows at once, the level they keep (QuietLevel), and the samples a time base misses
+(pure: arrays in, numbers out).
 
 The detector stops every level window (~20 ms) of a quiet stream for the window's median (the
 level) and its split noise. In a long block of quiet stream, :func:`window_stats` gives the same
@@ -11,11 +12,12 @@ per-window forms agree exactly, bit for bit.
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.quantisation import quantised_sd
+from onboard.quantisation import quantised_sd, quantum
 
 FloatArray = NDArray[np.float64]
 
@@ -75,6 +77,53 @@ def window_stats(x: FloatArray, window: int, step: float = 0.0
         for i in np.flatnonzero(noise < step):
             out[i] = split_noise(rows[i], step)
     return rows.max(axis=1).tolist(), _row_medians(rows).tolist(), out
+
+
+#: A slow onset is measured from the lowest level of this many windows (~100 ms) before it.
+SLOW_BASE_WINDOWS = 5
+
+
+class QuietLevel:
+    """The quiet stream's level (m/s^2: the median of its last level window), that window's split
+    noise, the levels of the last SLOW_BASE_WINDOWS windows before it (a slow onset is measured
+    from the lowest: the level may follow the first part of its rise), and the ADC's step, read
+    off the stream's first level window once (None: not yet; onboard.quantisation)."""
+
+    __slots__ = ("level", "noise", "recent", "step")
+
+    def __init__(self) -> None:
+        self.level = math.nan
+        self.noise = 0.0
+        self.recent: deque[float] = deque(maxlen=SLOW_BASE_WINDOWS)
+        self.step: float | None = None
+
+    def follows(self, new: float, trigger_mps2: float) -> bool:
+        """Is a window's median ``new`` taken as the level? A rise of more than a quarter of the
+        trigger is not followed, so a slow onset cannot drag the level up until it never
+        triggers; a fall (release into free fall) is followed at once."""
+        return not math.isfinite(self.level) or new <= self.level + 0.25 * trigger_mps2
+
+    def take(self, new: float, noise: float) -> None:
+        """``new`` is the level now, ``noise`` its noise; the last level joins the recent ones."""
+        if math.isfinite(self.level):
+            self.recent.append(self.level)
+        self.level, self.noise = new, noise
+
+    def take_window(self, x: FloatArray, new: float) -> None:
+        """:meth:`take` a window's samples ``x`` (their median ``new``), their split noise on the
+        stream's ADC step (the first window reads it)."""
+        if self.step is None:
+            self.step = quantum(x)
+        self.take(new, split_noise(x, self.step))
+
+    def base(self) -> float:
+        """The lowest of the level and the recent ones (m/s^2)."""
+        return min([self.level, *self.recent])
+
+    def restart(self) -> None:
+        """No level (the rest after an impact will be the new one); the step stays the stream's."""
+        self.level = math.nan
+        self.recent.clear()
 
 
 def count_missing(t_s: FloatArray) -> int:

@@ -81,6 +81,26 @@ def rest_windows(run_a: FloatArray, n_win: int, center_mps2: float, tol_mean_mps
     return np.flatnonzero((np.abs(means) <= tol_mean_mps2) & (second - first <= tol_trend_mps2))
 
 
+def first_rest(earlier_t: list[FloatArray], earlier_a: list[FloatArray], run_t: FloatArray,
+               run_a: FloatArray, n_win: int, center_mps2: float, tol_mean_mps2: float,
+               tol_trend_mps2: float) -> tuple[int, float] | None:
+    """Where, in a block's part (``run_t``, ``run_a``) of a rest-candidate run whose earlier
+    blocks' parts are ``earlier_t``, ``earlier_a``, a rest window (:func:`rest_windows`) first
+    completes: an index into the block's part past its last sample, and the window's first time
+    (s); None if none does. A window that ended in an earlier block was checked there already."""
+    prev = sum(p.size for p in earlier_a)
+    if prev + run_a.size < n_win:
+        return None
+    r = np.concatenate([*earlier_a, run_a]) if earlier_a else run_a
+    rt = np.concatenate([*earlier_t, run_t]) if earlier_t else run_t
+    ok = rest_windows(r, n_win, center_mps2, tol_mean_mps2, tol_trend_mps2)
+    ok = ok[ok + n_win > prev]
+    if ok.size == 0:
+        return None
+    j = int(ok[0])
+    return j + n_win - prev, float(rt[j])
+
+
 #: This many equal readings in a row, on a sensor whose quiet stream showed noise, are no rest: the
 #: held rest ends where they began (a stuck sensor; a replay's padding of exact +g between files).
 STUCK_SAMPLES = 32

@@ -83,14 +83,15 @@ def _cuts(n: int, sizes: list[int] | str) -> list[tuple[int, int]]:
 
 
 def _run(t: np.ndarray, a: np.ndarray, cuts: list[tuple[int, int]], bulk: bool
-         ) -> tuple[list[Impact], list[tuple[float, float, list[float], int, float | None]]]:
+         ) -> tuple[list[Impact], list[tuple[float, float, list[float], float | None, int, float | None]]]:
     """The impacts, and the detector's level state after every push."""
     det = ImpactDetector(DetectorConfig(), bulk=bulk)
     imps: list[Impact] = []
     states = []
     for i, j in cuts:
         imps += det.push(t[i:j], a[i:j])
-        states.append((det._level, det._noise, list(det._recent_levels),  # noqa: SLF001
+        q = det._quiet  # noqa: SLF001
+        states.append((q.level, q.noise, list(q.recent), q.step,
                        det._to_level, det._armed_at))  # noqa: SLF001
     last = det.flush()
     return imps + ([last] if last is not None else []), states
