@@ -18,6 +18,7 @@ from onboard.analysis.classify import SIGMA_C_SOIL_MIN_PA, classify
 from onboard.analysis.inversion import InversionResult, StrengthLaw
 from onboard.analysis.pipeline import AnalysisConfig, analyze_trace
 from onboard.analysis.spikes import Spikes
+from onboard.analysis.uncertainty import ConstantsUncertainty
 from onboard.configfiles import load_probe, load_probe_file
 from onboard.report import SoilClass, SoilReport
 from onboard.tracefile import read_trace_csv
@@ -26,11 +27,17 @@ CASES = Path(__file__).resolve().parents[1] / "validation" / "cases"
 SET = CASES.parent / "set"
 
 
-def _report(name: str) -> tuple[SoilReport, dict[str, Any]]:
+def _report(name: str, stated: bool = False) -> tuple[SoilReport, dict[str, Any]]:
+    """The case's report, its probe's constants with the default uncertainty, or (``stated``)
+    the uncertainty its probe file states (the 5151 cases' state them exact)."""
     truth = json.loads((CASES / f"{name}.json").read_text())
     t, a = read_trace_csv(CASES / f"{name}.csv")
-    probe = load_probe(CASES / f"{name}_probe.toml")
-    (res,) = analyze_trace(t, a, AnalysisConfig(probe, truth["gravity_mps2"], resimulate=False))
+    if stated:
+        probe, unc = load_probe_file(CASES / f"{name}_probe.toml")
+    else:
+        probe, unc = load_probe(CASES / f"{name}_probe.toml"), ConstantsUncertainty()
+    (res,) = analyze_trace(t, a, AnalysisConfig(probe, truth["gravity_mps2"], resimulate=False,
+                                                uncertainty=unc))
     return res.report, truth
 
 
@@ -252,21 +259,11 @@ def test_the_stop_band_takes_the_bias_error_the_bias_has() -> None:
     assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.025)
 
 
-def _report_stated(name: str) -> tuple[SoilReport, dict[str, Any]]:
-    """As _report, with the probe file's stated uncertainty (these state the constants exact)."""
-    truth = json.loads((CASES / f"{name}.json").read_text())
-    t, a = read_trace_csv(CASES / f"{name}.csv")
-    probe, unc = load_probe_file(CASES / f"{name}_probe.toml")
-    (res,) = analyze_trace(t, a, AnalysisConfig(probe, truth["gravity_mps2"], resimulate=False,
-                                                uncertainty=unc))
-    return res.report, truth
-
-
 def test_noise_under_one_adc_step_makes_no_onset_of_a_one_step_flip() -> None:
     # a gravel at 3.7 m/s read with a tenth of the distribution's noise (0.034 m/s^2 on a 0.15
     # m/s^2 step): the free fall's MAD read 0 and a one-step flip 17.5 ms before contact was
     # the onset, the speed 4.3 % and the depth 22.7 % off
-    rep, truth = _report_stated("5151-031")
+    rep, truth = _report("5151-031", stated=True)
     # measured: -0.18 samples, +0.012 %, +0.037 %
     assert abs(rep.t_contact_s - truth["t_contact_s"]) < 1e-4
     assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.001)
@@ -280,7 +277,7 @@ def test_a_sand_on_a_quiet_sensor_has_no_grains(name: str) -> None:
     # burial (1 % of the peak, 14 noise rms) read as a grain (056, mixed), and the added-mass
     # term fed back with its noise multiplied by 2.6 a pass left a dozen "pulses" of 5-8 noise
     # rms (058, gravel; its RMS 11 noise rms, flagged fit_poor)
-    rep, truth = _report_stated(name)
+    rep, truth = _report(name, stated=True)
     # measured: frictional at 0.71 and 0.92, no flags; phi 44.3 (40.7) and 38.1 (38.2) deg,
     # inside their intervals (rho0 unknown: 056's runs along the rho0/beta valley)
     assert rep.soil_class == "frictional" and rep.grain_size_mm is None
@@ -295,7 +292,7 @@ def test_a_rest_that_flickers_by_one_adc_step_is_a_rest(name: str) -> None:
     # 2.4 m/s^2 over 0.47 or 0.76 m/s^2 of noise. The quiet stream's MAD read 0, the rest's
     # flicker by a step either side of +g broke the detector's band, and the impact closed
     # no_rest; its rest's flicker then read as grains 0.15-0.28 mm apart (a gravel)
-    rep, truth = _report_stated(name)
+    rep, truth = _report(name, stated=True)
     # measured: mixed at 0.88 and 0.65, grain 15.9 mm (16.0) and 9.7 mm (9.5), v -0.03 and
     # -0.09 %, no flags
     assert "no_rest" not in rep.flags and rep.soil_class == "mixed"

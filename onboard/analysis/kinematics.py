@@ -82,7 +82,8 @@ def _correlation_samples(x: FloatArray, max_lag: int = CORR_MAX_LAG) -> float:
     if x.size < 4 * max_lag:
         return 2.0
     y = x - np.median(x)
-    y = np.clip(y, -5 * robust_std(y) - 1e-12, 5 * robust_std(y) + 1e-12)
+    lim = 5 * robust_std(y) + 1e-12
+    y = np.clip(y, -lim, lim)
     y = y - y.mean()
     den = float(y @ y)
     if den <= 0:
