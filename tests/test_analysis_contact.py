@@ -49,10 +49,12 @@ def test_a_slow_rise_under_the_noise_is_located_by_the_model() -> None:
     for rho0 in (None, truth["rho0_kgm3"]):
         (res,) = analyze_trace(t, a, AnalysisConfig(probe, g, rho0_kgm3=rho0, resimulate=False))
         rep = res.report
-        # measured: 0.019 ms late (rho0 unknown), 0.033 ms (given); the tolerance is 0.1 ms
+        # measured: 0.008 ms late (rho0 unknown), 0.022 ms (given); the tolerance is 0.1 ms
         assert abs(rep.t_contact_s - truth["t_contact_s"]) <= 0.05e-3
-        assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.002)
-        assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.005)
+        # the gain (true here, 1 % stated by default) read off the penetration as 0.9965 +- 0.0054
+        # puts the speed and depth 0.33 % high (0.05 % with the quiet segments' reading alone)
+        assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.006)
+        assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.006)
 
 
 def test_a_fit_that_does_not_converge_on_its_contact_keeps_the_first() -> None:

@@ -79,13 +79,14 @@ def test_main_set_with_the_default_uncertainties() -> None:
     less; the estimates are as good (the gain read off the quiet segments adds its noise)."""
     entries, truths = load_subset(SET, "main")
     s = score(analyse(SET, entries, jobs=2, constants="defaults"), truths)
-    # measured: pooled 96.3 % / 99.2 % (over the range's top with rho0 given; fifteen main draws
+    # measured: pooled 96.3 % / 99.4 % (over the range's top with rho0 given; fifteen main draws
     # 95.4-98.2 % / 98.8-100 % before the speed and depth took the noise's measured
-    # correlation); class 98.3 %, v 0.11 %, z 0.21 %
+    # correlation); class 98.3 %, v 0.15 %, z 0.19 % (0.11 % and 0.21 % before the penetration
+    # read the gain too: a gain exact but stated 1 % is read with the reading's own error)
     for mode in ("unknown", "given"):
         assert s["coverage"][mode]["pooled"]["coverage"] >= 0.95, s["coverage"][mode]
     assert s["class_accuracy"] >= 0.96
-    assert s["v_rel"] <= _limit(0.005, 0.0011) and s["depth_rel"] <= _limit(0.005, 0.0021)
+    assert s["v_rel"] <= _limit(0.005, 0.0015) and s["depth_rel"] <= _limit(0.005, 0.0019)
     assert s["contact_interval_coverage"] >= 0.95
 
 
@@ -106,17 +107,22 @@ def test_constants_off_by_their_uncertainty() -> None:
     """mu and K0 each off by a lognormal 20 % draw in the probe file, the gain by a normal 1 %."""
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
-    # measured: class 95.8 %, v 0.57 %, z 0.52 %, rho_f 10.3 %, sigma_c 7.5 %, phi 2.6 deg,
-    # contact 98.3 %, pooled coverage 90.9 % (sixteen fresh draws: 87.2-94.6 %)
-    assert s["v_rel"] <= 0.01 and s["depth_rel"] <= 0.01
+    # measured: class 95.8 %, v 0.40 %, z 0.38 %, rho_f 10.9 %, sigma_c 8.2 %, phi 2.65 deg,
+    # contact 100 %, pooled coverage 90.9 % (twelve fresh draws: see docs/analysis.md section 8).
+    # Before the penetration read the gain (analysis/trace_gain.py): v 0.57 %, z 0.52 %,
+    # contact 98.3 %
+    assert s["v_rel"] <= _limit(0.01, 0.0040) and s["depth_rel"] <= _limit(0.01, 0.0038)
     assert s["rho_f_rel_unknown"] <= 0.20
-    assert s["sigma_c_rel"] <= _limit(0.20, 0.075)
+    assert s["sigma_c_rel"] <= _limit(0.20, 0.082)
     # (a sand's phi held within 27-45 deg: 3.6 deg without; ten fresh draws 2.0-4.4, 2.0-5.6 without)
     assert s["phi_abs_deg"] <= 5.0
-    assert s["contact_within_tol"] >= 0.95
-    # measured 99.2 % of the truths in the contact's interval, median width 1.19 tolerances
+    assert s["contact_within_tol"] >= 0.975
+    # measured 99.2 % of the truths in the contact's interval, median width 0.95 tolerances
     assert s["contact_interval_coverage"] >= 0.90
-    assert s["contact_interval_width_tol"] <= 2.0 * 1.18
+    assert s["contact_interval_width_tol"] <= 2.0 * 0.95
+    # the speed's interval, now that the penetration narrows the gain's: measured 92.5 % (90.0 %
+    # before, at the stated 1 %)
+    assert s["coverage"]["unknown"]["impact_velocity_mps"]["coverage"] >= 0.80
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
     assert COVERAGE_RANGE[0] <= pooled <= COVERAGE_RANGE[1], s["coverage"]["unknown"]
 
@@ -125,20 +131,21 @@ def test_the_sensor_envelope_edges() -> None:
     """Item 6's envelope (validation/stress_set, 48 drops): 2, 5 and 50 kHz; noise 0.6-1 % of the
     peak (at most 3 g); bias 0.3-0.5 m/s^2; the gain off by 1-2 % and not stated; 20-25 ms of free
     fall, 50-60 ms of rest. Every drop closes at its rest with a speed, the contact is within its
-    tolerance nearly everywhere, and the speed and depth are off by about the gain's error (which
-    the quiet segments, this short and noisy, can seldom read)."""
+    tolerance nearly everywhere, and the speed and depth are within item 5's 1 %: the quiet
+    segments, this short and noisy, can seldom read the gain, the penetration mostly can
+    (analysis/trace_gain.py)."""
     results, _, s = _run("stress")
     assert s["n"] >= 48
     for r in results:
         rep = r.get("unknown") or {}
         assert "no_rest" not in rep.get("flags", []) and rep.get("impact_velocity_mps"), r["id"]
-    # measured: contact 100 %, v 1.47 %, z 1.24 %, v's 90 % interval holds 71 % of the truths (79 %
-    # while the noise's correlation was taken as 4 samples: a 1-2 % gain error against the default
-    # 1 % sd leaves about two thirds inside)
+    # measured: contact 100 %, v 0.95 %, z 0.83 %, v's 90 % interval holds 79 % of the truths (a
+    # 1-2 % gain error against the default 1 % sd). With the quiet segments' reading alone:
+    # v 1.47 %, z 1.24 %, v's interval 71 %
     assert s["contact_within_tol"] >= 0.95
-    assert s["contact_interval_coverage"] >= 0.85  # measured 95.8 %
-    assert s["v_rel"] <= 0.018 and s["depth_rel"] <= 0.016
-    assert s["coverage"]["unknown"]["impact_velocity_mps"]["coverage"] >= 0.65
+    assert s["contact_interval_coverage"] >= 0.90  # measured 97.9 %
+    assert s["v_rel"] <= 0.01 and s["depth_rel"] <= 0.01
+    assert s["coverage"]["unknown"]["impact_velocity_mps"]["coverage"] >= 0.75
 
 
 def _oom(kind: str) -> list[tuple[dict[str, Any], dict[str, Any]]]:

@@ -62,6 +62,8 @@ class MeasuredImpact:
     contact_sd_s: float = 0.0  # 1 sd of the contact time from the onset fit
     bias_sd_mps2: float = 0.0  # 1 sd of the bias estimate
     scale_sd: float = 0.0  # 1 sd of the gain (relative) after the quiet segments' calibration
+    #: ... or the penetration's reading (analysis/trace_gain.py)
+    gain_from_trace: bool = False  # the gain was read off the penetration (a re-measurement)
     integration_s: float = 0.0  # contact to where the velocity integrates back from
     noise_corr_samples: float = 1.0  # the noise's correlation length (samples): 1 + 2 sum of rho
 
@@ -155,11 +157,14 @@ def _water_bias(pre_raw: FloatArray, rest_raw: FloatArray, g: float, n_skip: int
 
 def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
             descent_reads_g: bool = True, gain_sd: float = 0.0,
-            contact: tuple[float, float] | None = None) -> MeasuredImpact:
+            contact: tuple[float, float] | None = None,
+            gain: tuple[float, float] | None = None) -> MeasuredImpact:
     """Correct, locate and integrate one impact. ``cone_length_m`` sizes the onset-fit window;
     ``gain_sd`` is the stated 1-sd relative uncertainty of the accelerometer's gain (0: exact),
     which a free fall and a rest calibrate (:func:`calibrated_gain`). ``contact`` (sensor time
     and its 1 sd, s) is taken instead of the onset fit's: a contact the soil fit has moved.
+    ``gain`` (relative to the nominal, and its 1 sd) is taken instead of the quiet segments'
+    calibration: a gain the penetration itself has read (onboard.analysis.trace_gain).
     ``descent_reads_g`` False (a drop through water): a steady descent need not be at its terminal
     speed yet, so it reads g - dv/dt, not exactly +g: the bias then comes from the rest alone (where
     there is one) and the descent's level is measured."""
@@ -197,7 +202,7 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
         corr = _correlation_samples(rest_raw if rest_raw.size > pre_raw.size else pre_raw)
     pre_med = float(np.median(pre_raw)) if pre_raw.size else math.nan
     rest_mean = float(np.mean(rest_raw)) if rest_raw.size >= 10 else math.nan
-    scale, scale_sd = 1.0, gain_sd
+    scale, scale_sd = (1.0, gain_sd) if gain is None else gain
     n_quiet = pre_raw.size + rest_raw.size
     tilted = False
     if descent is Descent.FREE_FALL:
@@ -214,7 +219,7 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
             # integrates back from the rest's start (below)
             quiet, n_quiet, tilted = pre_raw, pre_raw.size, True
         elif math.isfinite(rest_mean):
-            if qd is not None:
+            if qd is not None and gain is None:
                 scale, scale_sd = calibrated_gain(*qd, g, gain_sd)
             quiet = np.concatenate([pre_raw, rest_raw - g * scale])
         else:
@@ -222,11 +227,11 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
         bias, pre_level = float(np.mean(quiet)), 0.0
     elif descent is Descent.STEADY:
         quiet = np.concatenate([pre_raw, rest_raw])
-        bias, pre_level = float(np.mean(quiet)) - g, g
+        bias, pre_level = float(np.mean(quiet)) - g * scale, g
         if not descent_reads_g and rest_raw.size >= 20:
             bias, pre_level = _water_bias(pre_raw, rest_raw, g, int(0.02 / dt))
     else:
-        bias = rest_mean - g if math.isfinite(rest_mean) else 0.0
+        bias = rest_mean - g * scale if math.isfinite(rest_mean) else 0.0
         pre_level = pre_med if math.isfinite(pre_med) else 0.0
     a = (raw - bias) / scale
     # a tilted rest is still at its own level, not at +g
@@ -331,6 +336,7 @@ def measure(impact: Impact, gravity_mps2: float, cone_length_m: float,
         bias_mps2=bias,
         scale=scale,
         scale_sd=scale_sd,
+        gain_from_trace=gain is not None,
         noise_mps2=noise,
         pre_level_mps2=pre_level,
         descent=descent,

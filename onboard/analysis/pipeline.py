@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from onboard.analysis.classify import MIN_SPIKES, classify, softest_clay_pa
-from onboard.analysis.clipping import fill_clipped, pinned_runs
+from onboard.analysis.clipping import Clipping, fill_clipped, pinned_runs
 from onboard.analysis.config import AnalysisConfig
 from onboard.analysis.contact_sd import contact_sd_s
 from onboard.analysis.fitdata import FitData, prepare
@@ -37,7 +37,7 @@ from onboard.analysis.layers import (
 from onboard.analysis.level_change import last_level_start
 from onboard.analysis.model_curve import model_curve
 from onboard.analysis.phi_range import layers_in_range, phi_in_range
-from onboard.analysis.refits import with_constants, with_kinematics
+from onboard.analysis.refits import CONSTANT_SEARCH_SPAN, with_constants, with_kinematics
 from onboard.analysis.reporting import (
     at_onset_contact,
     build_report,
@@ -48,14 +48,18 @@ from onboard.analysis.reporting import (
 from onboard.analysis.result import ImpactAnalysis, Kinematics, ModelFit
 from onboard.analysis.second_pass import (
     clip_time,
+    data_of,
+    excluded,
     measured,
     moves_contact,
     on_grid,
     reanchored,
     refilled,
+    refit,
 )
 from onboard.analysis.shares import other_share, soil_accel
 from onboard.analysis.spikes import Spikes, find_spikes
+from onboard.analysis.trace_gain import trace_gain
 from onboard.analysis.uncertainty import Z90
 from onboard.detect import DetectorConfig, detect_impacts
 from onboard.impact import Flag, Impact
@@ -188,6 +192,12 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
     dt = sample_interval_s(impact.t_s)
     if fit.success:
         m, fit, data = reanchored(impact, m, fit, data, clip, cfg, grains, m_grains)
+        if not (med.water or clip.clipped or layered is not None):
+            # the gain is read off the homogeneous model's fit: not where two layers explain the
+            # trace (an interface is a change of slope at a depth of its own), nor where the
+            # model's own fill stands in for a clipped peak (the fit would read itself). A trace
+            # merely flagged model_misfit keeps its reading, whose sd grows with the residual
+            m, fit, data = _gain_read(impact, m, fit, quick, data, clip, cfg, grains, m_grains)
         soil_a = soil_accel(m, cfg)
         # the contact is the fit's now, and so is its uncertainty
         m = dataclasses.replace(m, contact_sd_s=contact_sd_s(data, fit, cfg, m, m_grains, dt))
@@ -223,6 +233,39 @@ FEW_SPIKES = 2
 MAX_GRAIN_M = 0.15
 #: The laws whose fits of the whole trace (grains and all) decide the class.
 SMOOTH_LAWS = (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE)
+
+
+def _gain_read(impact: Impact, m: MeasuredImpact, fit: InversionResult, quick: InversionResult,
+               data: FitData, clip: Clipping, cfg: AnalysisConfig,
+               grains: NDArray[np.bool_] | None, m_grains: MeasuredImpact
+               ) -> tuple[MeasuredImpact, InversionResult, FitData]:
+    """The kinematics measured again with the gain the penetration reads (trace_gain) at the
+    contact ``fit`` moved to, and the fit made and reanchored again on them; as they were where
+    nothing is read or the new fit fails. The gain is read with rho0 free (from ``quick``'s beta,
+    the class's fit, where rho0 is given): knowing rho0 should not move the speed."""
+    free = fit if cfg.rho0_kgm3 is None else invert(
+        data, cfg.probe, cfg.gravity_mps2, fit.law, intervals=False, start_beta=quick.beta,
+        search_span=CONSTANT_SEARCH_SPAN, medium=cfg.medium)
+    tg = trace_gain(data, free, cfg.probe, cfg.gravity_mps2, m.scale_sd, None, cfg.medium)
+    if tg is None:
+        return m, fit, data
+    shift_s = fit.contact_shift_m / max(m.impact_velocity_mps, 1e-6)
+    try:
+        m2 = measured(impact, cfg, contact=(m.t_contact_s + shift_s, m.contact_sd_s),
+                      like=dataclasses.replace(m, scale=m.scale * tg.gain,
+                                               scale_sd=m.scale * tg.sd, gain_from_trace=True))
+    except (ValueError, IndexError, FloatingPointError):
+        return m, fit, data
+    data2 = data_of(m2, cfg, excluded(clip, impact.t_s, m2, grains, m_grains))
+    fit2 = refit(data2, fit, cfg)
+    # the new gain moves the cone's burial by (gain change) x its length, and the contact the
+    # fit wants by as much: a refit that moves it much further (a sample's travel more) has
+    # found another optimum, not the gain's (a gravel whose contact then ran 0.7 ms early)
+    allowed_m = abs(fit.contact_shift_m) + abs(tg.gain - 1.0) * cfg.probe.cone_length_m \
+        + m.impact_velocity_mps * sample_interval_s(impact.t_s)
+    if not fit2.success or abs(fit2.contact_shift_m) > allowed_m:
+        return m, fit, data
+    return reanchored(impact, m2, fit2, data2, clip, cfg, grains, m_grains)
 
 
 def _best_fit(fits: dict[StrengthLaw, InversionResult]) -> InversionResult:

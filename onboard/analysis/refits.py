@@ -91,7 +91,7 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
             deltas.append({k: v / Z90 for k, v in _larger(*(
                 moved(quick(data, dataclasses.replace(probe, **{field_name: c * f})))
                 for f in (f90, 1 / f90))).items()})
-    e = m.scale_sd  # the gain's sd after the quiet segments' calibration
+    e = m.scale_sd  # the gain's sd after the quiet segments' and the penetration's readings
     if e > 0:
         # a gain off by one sd scales the whole measurement, to first order: the specific force,
         # and the speed and depth integrated from it

@@ -18,7 +18,8 @@ from onboard.analysis.model_curve import model_curve
 from onboard.analysis.shares import other_share, soil_accel
 from onboard.impact import Impact
 
-__all__ = ["clip_time", "data_of", "excluded", "measured", "on_grid", "reanchored", "refilled"]
+__all__ = ["clip_time", "data_of", "excluded", "measured", "on_grid", "reanchored", "refilled",
+           "refit"]
 
 FloatArray = NDArray[np.float64]
 
@@ -54,11 +55,11 @@ def refilled(raw0: FloatArray, impact: Impact, m: MeasuredImpact, fit: Inversion
         new_clip = refill(impact.t_s, raw0, clip, model_raw, CLIP_MODEL_SD_SHARE)
         new_imp = dataclasses.replace(impact, accel_mps2=new_clip.accel_mps2)
         try:
-            m2 = measured(new_imp, cfg)
+            m2 = measured(new_imp, cfg, like=m)
         except (ValueError, IndexError, FloatingPointError):
             break
         data2 = data_of(m2, cfg, excluded(new_clip, impact.t_s, m2, grains, m0))
-        fit2 = _refit(data2, fit, cfg)
+        fit2 = refit(data2, fit, cfg)
         if not fit2.success:
             break
         dv = m2.impact_velocity_mps - m.impact_velocity_mps
@@ -103,13 +104,13 @@ def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: Fi
             break
         shift_s = fit.contact_shift_m / max(m.impact_velocity_mps, 1e-6)
         try:
-            m2 = measured(impact, cfg, contact=(m.t_contact_s + shift_s, m.contact_sd_s))
+            m2 = measured(impact, cfg, contact=(m.t_contact_s + shift_s, m.contact_sd_s), like=m)
         except (ValueError, IndexError, FloatingPointError):
             break
         if m2.kinematics.t_s.size < 20 or not m2.impact_velocity_mps > 0:
             break
         data2 = data_of(m2, cfg, excluded(clip, impact.t_s, m2, grains, m0))
-        fit2 = _refit(data2, fit, cfg)
+        fit2 = refit(data2, fit, cfg)
         # a fit that agrees with the model moves the contact less each round, or fits better;
         # where it moves it as far again and fits no better, the shift soaks up a misfit
         shrinks = abs(fit2.contact_shift_m) <= REANCHOR_SHRINK * abs(fit.contact_shift_m)
@@ -130,17 +131,19 @@ def moves_contact(m: MeasuredImpact, fit: InversionResult, dt_s: float) -> bool:
     return abs(fit.contact_shift_m) / max(m.impact_velocity_mps, 1e-6) > max(REANCHOR_MIN_S, dt_s)
 
 
-def measured(impact: Impact, cfg: AnalysisConfig, contact: tuple[float, float] | None = None
-             ) -> MeasuredImpact:
+def measured(impact: Impact, cfg: AnalysisConfig, contact: tuple[float, float] | None = None,
+             like: MeasuredImpact | None = None) -> MeasuredImpact:
     """:func:`onboard.analysis.kinematics.measure` as the analysis configures it (gravity, the
     cone's length, the medium, the gain's stated sd); ``contact`` (s, its 1 sd) instead of the
-    onset fit's. Raises what measure raises."""
+    onset fit's; the gain of ``like`` where that was read off its penetration (a measurement
+    again keeps it). Raises what measure raises."""
+    gain = (like.scale, like.scale_sd) if like is not None and like.gain_from_trace else None
     return measure(impact, cfg.gravity_mps2, cfg.probe.cone_length_m,
                    descent_reads_g=not cfg.medium.water, gain_sd=cfg.uncertainty.gain_rel,
-                   contact=contact)
+                   contact=contact, gain=gain)
 
 
-def _refit(data: FitData, fit: InversionResult, cfg: AnalysisConfig) -> InversionResult:
+def refit(data: FitData, fit: InversionResult, cfg: AnalysisConfig) -> InversionResult:
     """``fit``'s law fitted again on ``data``, its beta the start where rho0 is free."""
     start = fit.beta if cfg.rho0_kgm3 is None else None
     return invert(data, cfg.probe, cfg.gravity_mps2, fit.law, cfg.rho0_kgm3, start_beta=start,
