@@ -71,7 +71,8 @@ def test_a_gain_two_percent_off_is_read_off_the_penetration(gain: float) -> None
     """Ten sands and clays read through a gain 2 % off, the default 1 % stated. Without the
     reading only the quiet segments calibrate the gain (measured: median speed error 1.95 % high,
     1.66 % low; the interval holding 5 and 6 of 10); with it, 0.62 % and 0.57 %, holding 9 and 9
-    (013 and 015 keep 2.4-2.9 % and 1.6-1.7 %: the penetration reads them no better)."""
+    (013 and 015, fast sands and clays whose peaks clip, keep 2.4-2.9 % and 1.6-1.7 %: a clipped
+    peak's fill is the model's own, and no gain is read there)."""
     errs, held = [], 0
     for ident in IDS:
         _, _, _, truth = _load(ident)
@@ -96,7 +97,7 @@ def test_the_reading_leaves_a_right_gain_alone() -> None:
 def test_the_speed_does_not_depend_on_knowing_rho0() -> None:
     """The gain is read with rho0 free whether or not it is given: the ten drops 2 % off give the
     same speed either way, to the contact's own reanchoring (measured: median 0.003 %; 013 differs
-    by 0.46 %, which I have not looked into)."""
+    by 0.46 %: its peak clips, no gain is read, and the fill is each fit's own model)."""
     diffs = []
     for ident in IDS:
         t, a, probe, truth = _load(ident)
