@@ -5,31 +5,26 @@ the committed independent set (validation/set, gain exact) read through a gain 2
 from __future__ import annotations
 
 import functools
-import json
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from committed_set import load_drop
 
 from onboard.analysis.fitdata import FitData
 from onboard.analysis.pipeline import AnalysisConfig, analyze_trace
-from onboard.analysis.trace_gain import rescaled, trace_gain
+from onboard.analysis.trace_gain import trace_gain
 from onboard.analysis.uncertainty import ConstantsUncertainty
-from onboard.configfiles import load_probe_file
 from onboard.detect import DetectorConfig
-from onboard.tracefile import read_trace_csv
 
-SET = Path(__file__).resolve().parents[1] / "validation" / "set"
 #: The first ten sands and clays of the set (the probe files state the constants exact; mu and K0
 #: are taken so here, the gain as the documented default, 1 %).
 IDS = ("002", "005", "006", "009", "010", "011", "013", "015", "017", "020")
 
 
 def _load(ident: str) -> tuple[np.ndarray, np.ndarray, Any, dict[str, Any]]:
-    t, a = read_trace_csv(SET / f"{ident}.csv")
-    probe, _ = load_probe_file(SET / f"{ident}_probe.toml")
-    return t, a, probe, json.loads((SET / f"{ident}.json").read_text())
+    t, a, cfg, truth = load_drop(ident)
+    return t, a, cfg.probe, truth
 
 
 @functools.cache
@@ -42,14 +37,17 @@ def _report(ident: str, gain: float, gain_rel: float) -> Any:
     return min(reps, key=lambda r: abs(r.t_contact_s - truth["t_contact_s"]))
 
 
-def test_the_rescaled_points_are_the_measurement_divided_by_the_gain() -> None:
+def test_scaled_points_are_the_measurement_through_another_gain() -> None:
     n = 5
     d = FitData(np.arange(n) * 1e-4, np.linspace(0.0, 0.1, n), np.linspace(5.0, 4.0, n),
                 np.full(n, 300.0), np.ones(n), np.full(n, 290.0), np.full(n, 2.0))
-    r = rescaled(d, 1.02)
+    r = d.scaled(1.0 / 1.02)
     assert np.array_equal(r.t_s, d.t_s) and np.array_equal(r.weight, d.weight)
     for name in ("depth_m", "v_mps", "accel_mps2", "a_smooth_mps2", "fluid_mps2"):
         assert np.allclose(getattr(r, name) * 1.02, getattr(d, name)), name
+    assert d.scaled(1.02).fluid_mps2 is not None
+    assert FitData(*(d.t_s, d.depth_m, d.v_mps, d.accel_mps2, d.weight, d.a_smooth_mps2)
+                   ).scaled(1.02).fluid_mps2 is None
 
 
 def test_nothing_is_read_where_the_gain_is_stated_exact() -> None:

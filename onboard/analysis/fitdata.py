@@ -38,6 +38,15 @@ class FitData:
     def n_raw(self) -> float:
         return float(np.sum(self.weight))
 
+    def scaled(self, factor: float) -> FitData:
+        """The fit points of the same measurement read through a gain ``factor`` times this one's:
+        specific force, speed and depth times it (first order: the weight's share of the speed is
+        not rescaled), the times and weights as they are."""
+        f = self.fluid_mps2
+        return FitData(self.t_s, self.depth_m * factor, self.v_mps * factor,
+                       self.accel_mps2 * factor, self.weight, self.a_smooth_mps2 * factor,
+                       f * factor if f is not None else None)
+
 
 def _block_mean(x: FloatArray, k: int) -> FloatArray:
     n = (x.size // k) * k

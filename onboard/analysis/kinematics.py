@@ -61,8 +61,9 @@ class MeasuredImpact:
     flags: frozenset[Flag]
     contact_sd_s: float = 0.0  # 1 sd of the contact time from the onset fit
     bias_sd_mps2: float = 0.0  # 1 sd of the bias estimate
-    scale_sd: float = 0.0  # 1 sd of the gain (relative) after the quiet segments' calibration
-    #: ... or the penetration's reading (analysis/trace_gain.py)
+    #: 1 sd of the gain (relative) after the quiet segments' calibration, or the penetration's
+    #: reading (analysis/trace_gain.py)
+    scale_sd: float = 0.0
     gain_from_trace: bool = False  # the gain was read off the penetration (a re-measurement)
     integration_s: float = 0.0  # contact to where the velocity integrates back from
     noise_corr_samples: float = 1.0  # the noise's correlation length (samples): 1 + 2 sum of rho

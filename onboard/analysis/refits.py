@@ -95,10 +95,7 @@ def with_constants(report: SoilReport, impact: Impact, m: MeasuredImpact, fit: I
     if e > 0:
         # a gain off by one sd scales the whole measurement, to first order: the specific force,
         # and the speed and depth integrated from it
-        d2 = FitData(data.t_s, data.depth_m * (1 + e), data.v_mps * (1 + e),
-                     data.accel_mps2 * (1 + e), data.weight, data.a_smooth_mps2 * (1 + e),
-                     data.fluid_mps2 * (1 + e) if data.fluid_mps2 is not None else None)
-        deltas.append(moved(quick(d2, probe)))
+        deltas.append(moved(quick(data.scaled(1 + e), probe)))
     clip_ok = True
     if clipped_mps > 0 and clip_t_s is not None:
         # the area the clipping hides is known to clipped_mps (1 sd): the speed before the clip,

@@ -46,15 +46,6 @@ class TraceGain:
     sd: float
 
 
-def rescaled(data: FitData, k: float) -> FitData:
-    """The fit points of a measurement whose gain was off by ``k``: specific force, speed and
-    depth divided by it (first order: the weight's share of the speed is not rescaled)."""
-    e = 1.0 / k
-    return FitData(data.t_s, data.depth_m * e, data.v_mps * e, data.accel_mps2 * e, data.weight,
-                   data.a_smooth_mps2 * e,
-                   data.fluid_mps2 * e if data.fluid_mps2 is not None else None)
-
-
 def trace_gain(data: FitData, fit: InversionResult, probe: Probe, gravity_mps2: float,
                prior_sd: float, rho0_kgm3: float | None = None, medium: Medium = AIR
                ) -> TraceGain | None:
@@ -73,7 +64,8 @@ def trace_gain(data: FitData, fit: InversionResult, probe: Probe, gravity_mps2: 
             d = i * h
             # each fit searches beta afresh (a bounded Brent about the start): a fit that settles
             # near its start reads the start's misfit as the gain's
-            f = invert(rescaled(data, 1.0 + d) if i else data, probe, gravity_mps2, fit.law,
+            # the data of a measurement whose gain was off by 1 + d: divided by it
+            f = invert(data.scaled(1.0 / (1.0 + d)) if i else data, probe, gravity_mps2, fit.law,
                        rho0_kgm3, intervals=False, start_beta=fit.beta,
                        search_span=CONSTANT_SEARCH_SPAN, medium=medium)
             if not (f.success and math.isfinite(f.chi2)):
@@ -82,8 +74,7 @@ def trace_gain(data: FitData, fit: InversionResult, probe: Probe, gravity_mps2: 
             chi2[i] = (f.chi2 * (1.0 + d) ** 2, f.sigma_eff_mps2 ** 2)
         return chi2[i]
 
-    pts = [at(j) for j in (-1, 0, 1)]
-    if any(p is None for p in pts):
+    if any(at(j) is None for j in (-1, 0, 1)):
         return None
     vertex, curv = _vertex(chi2, h)
     if curv > 0 and abs(vertex) > h:
