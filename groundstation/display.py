@@ -21,13 +21,16 @@ _LABEL_W, _VALUE_W, _UNIT_W = 19, 9, 6
 def format_report(report: SoilReport, system_id: int) -> str:
     """A multi-line table of one soil report: a headline (class, confidence and the report
     schema's headline fields), then one aligned row per field the schema shows at the ground
-    station, with its 90 % interval where present (numbers right-aligned, units in one column)."""
+    station; each with its 90 % interval where present (numbers right-aligned, units in one
+    column)."""
     r = report
     conf = report_field("class_confidence")
     head = [f"impact {r.impact_id} (sys {system_id})  {r.soil_class.value} "
             f"({conf.text(r.class_confidence)} {conf.unit})"]  # fmt: skip
-    head += [f"{f.short} {f.text(getattr(r, f.name))} {f.unit}".rstrip()
-             for f in fields_shown(Display.GCS_HEAD)]  # fmt: skip
+    for f in fields_shown(Display.GCS_HEAD):
+        item = f"{f.short} {f.text(getattr(r, f.name))} {f.unit}".rstrip()
+        interval = f.interval_text(r.intervals)
+        head.append(item if interval is None else f"{item} {interval}")
     lines = ["  ".join(head)]
     for f in fields_shown(Display.GCS):
         value = f.text(getattr(r, f.name))

@@ -88,6 +88,10 @@ class SoilReport:
         "90 % intervals", displays=NOWHERE, about="field name -> [lo, hi], as the field"))
     fit_rms_g: float | None = field(default=None, metadata=spec(
         "fit RMS", "g", 3, wire="FIT_RMS_G", about="RMS residual of the model fit"))
+    accel_gain: float | None = field(default=None, metadata=spec(
+        "accelerometer gain", "", 4, short="gain", wire="GAIN", interval=True,
+        about="the gain the analysis read the samples with, relative to their calibration (1: as"
+              " calibrated): the probe file's, or the quiet segments' and the penetration's reading"))
     flags: list[str] = field(default_factory=list, metadata=spec("flags"))
     missing_samples: int = field(default=0, metadata=spec(
         "missing samples", short="missing", about="inside the impact window"))

@@ -15,7 +15,7 @@ from onboard.report import SoilReport, fields_shown
 from onboard.report_schema import Display
 
 ROW_LABELS = ("rho0", "rho_f", "beta", "fractional density", "sigma_c", "phi", "grain size", "CBR",
-              "Mr", "fit RMS")  # fmt: skip
+              "Mr", "fit RMS", "accelerometer gain")  # fmt: skip
 #: the field outputs' rows (docs/field.md), after the model's
 FIELD_LABELS = tuple(f.spec.label for f in fields_shown(Display.GCS) if f.name.endswith(
     ("_pa", "_pct", "_per_m", "_deg", "_m")) and f.spec.label not in ROW_LABELS)
@@ -38,10 +38,23 @@ def test_report_table_headline_rows_and_units() -> None:
     assert "90 %" not in rows["rho_f"]  # no interval sent for it here
     assert rows["phi"].split()[1:] == ["-", "deg"]  # unknown
     assert "46 MPa" in rows["Mr"] and "0.520 g" in rows["fit RMS"]
+    assert rows["accelerometer gain"].split()[2] == "-"  # not known to this report
     assert rows["flags"].split() == ["flags", "fit_poor"]
     assert rows["model"].split() == ["model", "paper-1"]
     # the field outputs, unknown here (a report without them, e.g. from a version-1 sender)
     assert len(FIELD_LABELS) == 10 and all(rows[x].split()[-2] == "-" for x in FIELD_LABELS)
+
+
+def test_the_headline_carries_the_speed_and_depth_intervals() -> None:
+    iv = {"impact_velocity_mps": [7.95, 8.09], "penetration_depth_m": [0.2081, 0.2179],
+          "accel_gain": [0.9871, 1.0035]}
+    lines = display.format_report(report(intervals=iv, accel_gain=0.9953), 1).splitlines()
+    assert lines[0] == (
+        "impact 3 (sys 1)  cohesive (97 %)  v 8.02 m/s [7.95, 8.09]  depth 0.213 m [0.208, 0.218]"
+        "  peak 41.2 g  duration 34.0 ms"
+    )
+    gain = next(x for x in lines if x[2:].startswith("accelerometer gain"))
+    assert gain.split()[2:] == ["0.9953", "90", "%", "[0.9871,", "1.0035]"]
 
 
 def test_report_table_values_are_aligned() -> None:

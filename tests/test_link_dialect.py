@@ -88,10 +88,12 @@ def test_wire_format_is_pinned() -> None:
     batch = dialect.MAVLink_soilprobe_sample_batch_message
     report = dialect.MAVLink_soilprobe_soil_report_message
     assert (batch.id, batch.crc_extra, batch.unpacker.format) == (59800, 141, "<QffHHHH115h")
-    # version 2 of the report: MAVLink 2 extension fields after the 153 bytes of version 1, which
-    # keep their layout and CRC_EXTRA (extensions are outside the CRC), so old receivers read on
-    assert (report.id, report.crc_extra, report.unpacker.size) == (59801, 110, 195)
-    assert report.unpacker.format == "<Q" + "I" + "f" * 15 + "II" + "f" * 14 + "B16s" + "BB" + "f" * 10
+    # versions 2 and 3 of the report: MAVLink 2 extension fields after the 153 bytes of version 1,
+    # which keep their layout and CRC_EXTRA (extensions are outside the CRC), so old receivers
+    # read on; version 3's 13 floats follow version 2's 10
+    assert (report.id, report.crc_extra, report.unpacker.size) == (59801, 110, 247)
+    assert report.unpacker.format == ("<Q" + "I" + "f" * 15 + "II" + "f" * 14 + "B16s" + "BB"
+                                      + "f" * 10 + "f" * 13)
     profile = dialect.MAVLink_soilprobe_depth_profile_message
     assert (profile.id, profile.crc_extra, profile.unpacker.format) == (
         59802, 50, "<If20f20f20fHHBBB")

@@ -80,7 +80,7 @@ def test_report_v2_round_trip_with_the_field_outputs() -> None:
     tx = MavCodec(1, 191)
     rep = _report()
     (msg,) = _send([lm.report_to_msg(tx, rep)], tx)
-    assert msg.report_version == lm.REPORT_VERSION == 2 and msg.profile_chunks == 3
+    assert msg.report_version == lm.REPORT_VERSION >= 2 and msg.profile_chunks == 3
     back = lm.msg_to_report(msg)
     for name, value in FIELD_OUTPUTS.items():
         got = getattr(back, name)
@@ -110,7 +110,8 @@ def test_a_version_1_sender_leaves_the_field_outputs_unknown_not_zero() -> None:
     for name in ("report_version", "profile_chunks"):
         setattr(msg, name, 0)
     for w in ("q_dyn_max", "q_sbc_max", "depth_at_q_sbc_max", "s_u_max", "relative_density_max",
-              "relative_density_albatal", "q_white_max", "firmness_factor", "tilt_impact", "tilt_rest"):
+              "relative_density_albatal", "q_white_max", "firmness_factor", "tilt_impact", "tilt_rest",
+              "accel_gain", *(f"{p}_{e}" for p in lm.V3_INTERVALS.values() for e in ("lo", "hi"))):
         setattr(msg, w, 0.0)
     frame = tx.encode(msg)
     assert frame[1] <= 153  # MAVLink 2 cut the zero extension: the frame a version-1 sender makes

@@ -43,6 +43,11 @@ _SOIL_FIELDS = ("rho0_kgm3", "rho_f_kgm3", "beta", "fractional_density", "sigma_
                 "cbr", "resilient_modulus_mpa", "grain_size_mm")
 
 
+def gain_interval(m: MeasuredImpact) -> list[float]:
+    """The 90 % interval of the gain ``m`` was read with (exact: both ends the gain)."""
+    return [m.scale - Z90 * m.scale_sd, m.scale + Z90 * m.scale_sd]
+
+
 def empty_report(impact: Impact, m: MeasuredImpact | None, flags: set[Flag]) -> SoilReport:
     return SoilReport(
         impact_id=impact.impact_id, t_contact_s=m.t_contact_s if m else impact.t_contact_s,
@@ -52,6 +57,8 @@ def empty_report(impact: Impact, m: MeasuredImpact | None, flags: set[Flag]) -> 
         peak_decel_g=m.peak_decel_g if m else math.nan, duration_s=m.duration_s if m else math.nan,
         rho0_kgm3=None, rho_f_kgm3=None, beta=None, fractional_density=None, sigma_c_pa=None,
         phi_deg=None, grain_size_mm=None, cbr=None, resilient_modulus_mpa=None,
+        intervals={"accel_gain": gain_interval(m)} if m else {},
+        accel_gain=m.scale if m else None,
         flags=sorted(f.value for f in flags), missing_samples=impact.missing_samples,
         model_version=MODEL_VERSION)
 
@@ -169,6 +176,7 @@ def build_report(impact: Impact, m: MeasuredImpact, fit: InversionResult, cls: C
     if est.resilient_modulus_interval_mpa is not None:
         intervals["resilient_modulus_mpa"] = list(est.resilient_modulus_interval_mpa)
     grain = grain_size(spikes, cls.soil_class, cfg.probe.mass_kg, intervals)
+    intervals["accel_gain"] = gain_interval(m)
     t_c = m.t_contact_s + fit.contact_shift_m / max(m.impact_velocity_mps, 1e-6)
     return SoilReport(
         impact_id=impact.impact_id, t_contact_s=t_c, soil_class=cls.soil_class,
@@ -180,6 +188,6 @@ def build_report(impact: Impact, m: MeasuredImpact, fit: InversionResult, cls: C
         sigma_c_pa=sigma_c, phi_deg=phi,
         grain_size_mm=grain * 1e3 if grain is not None else None,
         cbr=est.cbr, resilient_modulus_mpa=est.resilient_modulus_mpa,
-        intervals=intervals, fit_rms_g=fit.rms_mps2 / G0_MPS2,
+        intervals=intervals, fit_rms_g=fit.rms_mps2 / G0_MPS2, accel_gain=m.scale,
         flags=sorted(f.value for f in flags), missing_samples=impact.missing_samples,
         model_version=MODEL_VERSION)

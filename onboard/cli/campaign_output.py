@@ -17,7 +17,7 @@ from onboard.errors import SoilprobeError
 REPORT_COLUMNS = ("impact_id", "t_contact_s", "soil_class", "class_confidence", "impact_velocity_mps",
                   "penetration_depth_m", "peak_decel_g", "duration_s", "rho0_kgm3", "rho_f_kgm3",
                   "beta", "sigma_c_pa", "phi_deg", "grain_size_mm", "cbr", "resilient_modulus_mpa",
-                  "fit_rms_g", "missing_samples")
+                  "fit_rms_g", "accel_gain", "missing_samples")
 #: field columns: name, (section, key), factor
 FIELD_COLUMNS = (
     ("q_dyn_max_kpa", ("field", "q_dyn_max_pa"), 1e-3),

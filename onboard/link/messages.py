@@ -84,11 +84,19 @@ _FIELD_OUTPUTS = {
     "firmness_factor_per_m": "firmness_factor", "tilt_impact_deg": "tilt_impact",
     "tilt_rest_deg": "tilt_rest",
 }  # fmt: skip
-#: SOILPROBE_SOIL_REPORT.report_version this module sends: 2 carries the field outputs.
-REPORT_VERSION = 2
-#: SoilReport.intervals keys carried on the wire (as <wire>_lo, <wire>_hi); others are not sent.
+#: SOILPROBE_SOIL_REPORT.report_version this module sends: 2 carries the field outputs, 3 the
+#: intervals of V3_INTERVALS and the gain.
+REPORT_VERSION = 3
+#: SoilReport.intervals keys carried on the wire since version 1 (as <wire>_lo, <wire>_hi).
 INTERVAL_FIELDS = ("rho0_kgm3", "rho_f_kgm3", "beta", "sigma_c_pa", "phi_deg",
                    "fractional_density", "cbr")  # fmt: skip
+#: SoilReport.intervals key -> wire prefix (<prefix>_lo, <prefix>_hi) of version 3's extension
+#: fields; the contact time's travel relative to t_contact_us (s).
+V3_INTERVALS = {
+    "impact_velocity_mps": "impact_velocity", "penetration_depth_m": "penetration_depth",
+    "t_contact_s": "t_contact", "grain_size_mm": "grain_size",
+    "resilient_modulus_mpa": "resilient_modulus", "accel_gain": "accel_gain",
+}  # fmt: skip
 
 #: NAMED_VALUE_FLOAT names -> SoilReport field (units: SI as in the field name; see docs/wire.md),
 #: from the report schema: every float field with a wire name.
@@ -210,9 +218,16 @@ def report_to_msg(codec: MavCodec, report: SoilReport) -> Any:
         lo, hi = report.intervals.get(f, (math.nan, math.nan))
         kw[f"{_OPTIONAL[f]}_lo"], kw[f"{_OPTIONAL[f]}_hi"] = float(lo), float(hi)
     kw.update({w: _nan(getattr(report, f)) for f, w in _FIELD_OUTPUTS.items()})
+    t_wire = round(t * 1e6)
+    for f, w in V3_INTERVALS.items():
+        lo, hi = report.intervals.get(f, (math.nan, math.nan))
+        if f == "t_contact_s":  # float32 keeps an offset to the us, not a time of day
+            lo, hi = lo - t_wire * 1e-6, hi - t_wire * 1e-6
+        kw[f"{w}_lo"], kw[f"{w}_hi"] = float(lo), float(hi)
+    kw["accel_gain"] = _nan(report.accel_gain)
     return codec.mav.soilprobe_soil_report_encode(
         impact_id=int(report.impact_id) % 2**32,
-        t_contact_us=round(t * 1e6),
+        t_contact_us=t_wire,
         soil_class=_CLASS_TO_WIRE[report.soil_class],
         flags=_flag_bits(report.flags),
         missing_samples=min(int(report.missing_samples), 2**32 - 1),
@@ -235,11 +250,20 @@ def msg_to_report(msg: Any) -> SoilReport:
         version = version.decode("ascii", "replace")
     numbers: dict[str, Any] = {f: float(getattr(msg, w)) for f, w in _REQUIRED.items()}
     numbers.update({f: _opt(float(getattr(msg, w))) for f, w in _OPTIONAL.items()})
-    if int(getattr(msg, "report_version", 0)) >= 2:  # a version-1 sender: the outputs are unknown
+    version_n = int(getattr(msg, "report_version", 0))
+    if version_n >= 2:  # a version-1 sender: the outputs are unknown
         numbers.update({f: _opt(float(getattr(msg, w))) for f, w in _FIELD_OUTPUTS.items()})
+    t_contact_s = int(msg.t_contact_us) * 1e-6
+    if version_n >= 3:  # an older sender's zeros here are not intervals
+        numbers["accel_gain"] = _opt(float(msg.accel_gain))
+        for f, w in V3_INTERVALS.items():
+            lo, hi = float(getattr(msg, f"{w}_lo")), float(getattr(msg, f"{w}_hi"))
+            if not (math.isnan(lo) or math.isnan(hi)):
+                at = t_contact_s if f == "t_contact_s" else 0.0
+                intervals[f] = [at + lo, at + hi]
     return SoilReport(
         impact_id=int(msg.impact_id),
-        t_contact_s=int(msg.t_contact_us) * 1e-6,
+        t_contact_s=t_contact_s,
         soil_class=_WIRE_TO_CLASS.get(int(msg.soil_class), SoilClass.UNKNOWN),
         intervals=intervals,
         flags=_bits_to_flags(int(msg.flags)),

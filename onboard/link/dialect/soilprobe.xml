@@ -139,7 +139,7 @@
       <field type="float" name="cbr_hi" units="%">90 % interval of cbr, upper bound.</field>
       <field type="char[16]" name="model_version">Model version, ASCII, NUL-padded.</field>
       <extensions/>
-      <field type="uint8_t" name="report_version">Version of this message's layout: 2 with the field outputs below. A version-1 sender leaves it out (a receiver reads 0): the fields after it are then unknown, not zero.</field>
+      <field type="uint8_t" name="report_version">Version of this message's layout: 2 with the field outputs below, 3 with the intervals and the gain after them. A version-1 sender leaves it out (a receiver reads 0): the fields after it are then unknown, not zero; a version-2 sender leaves the version-3 fields out (zeros), unknown too.</field>
       <field type="uint8_t" name="profile_chunks">SOILPROBE_DEPTH_PROFILE frames that follow for this impact (0: none).</field>
       <field type="float" name="q_dyn_max" units="Pa">Dynamic bearing capacity q_dyn = F_soil / A(z), its maximum below the cone length.</field>
       <field type="float" name="q_sbc_max" units="Pa">Quasi-static bearing capacity q_sbc = q_dyn / f_SR, its maximum below the cone length.</field>
@@ -151,6 +151,19 @@
       <field type="float" name="firmness_factor">Firmness factor a_max / (g t_p v_i) (Mulukutla et al. 2011), in 1/m.</field>
       <field type="float" name="tilt_impact" units="deg">Tilt of the probe axis from the vertical at impact.</field>
       <field type="float" name="tilt_rest" units="deg">Tilt of the probe axis from the vertical at rest after the stop.</field>
+      <field type="float" name="impact_velocity_lo" units="m/s">90 % interval of impact_velocity, lower bound (version 3).</field>
+      <field type="float" name="impact_velocity_hi" units="m/s">90 % interval of impact_velocity, upper bound (version 3).</field>
+      <field type="float" name="penetration_depth_lo" units="m">90 % interval of penetration_depth, lower bound (version 3).</field>
+      <field type="float" name="penetration_depth_hi" units="m">90 % interval of penetration_depth, upper bound (version 3).</field>
+      <field type="float" name="t_contact_lo" units="s">90 % interval of the contact time, lower bound, relative to t_contact_us (version 3).</field>
+      <field type="float" name="t_contact_hi" units="s">90 % interval of the contact time, upper bound, relative to t_contact_us (version 3).</field>
+      <field type="float" name="grain_size_lo" units="mm">90 % interval of grain_size, lower bound (version 3).</field>
+      <field type="float" name="grain_size_hi" units="mm">90 % interval of grain_size, upper bound (version 3).</field>
+      <field type="float" name="resilient_modulus_lo" units="MPa">90 % interval of resilient_modulus, lower bound (version 3).</field>
+      <field type="float" name="resilient_modulus_hi" units="MPa">90 % interval of resilient_modulus, upper bound (version 3).</field>
+      <field type="float" name="accel_gain">Gain the analysis read the samples with, relative to their calibration (1: as calibrated), from the probe file or the quiet segments and the penetration (version 3).</field>
+      <field type="float" name="accel_gain_lo">90 % interval of accel_gain, lower bound (version 3).</field>
+      <field type="float" name="accel_gain_hi">90 % interval of accel_gain, upper bound (version 3).</field>
     </message>
     <message id="59802" name="SOILPROBE_DEPTH_PROFILE">
       <description>Bearing and strength profiles of one impact at fixed depth steps, sent after its SOILPROBE_SOIL_REPORT, 20 depths per frame (chunk_index 0 .. chunk_count - 1). Entry i of a frame is at tip depth (first_index + i + 1) * depth_step.</description>
