@@ -5,6 +5,10 @@ clay at 10-16 m/s), on one core. The baseline is scipy.optimize.least_squares ar
 (onboard.physics.simulate) on the measured kinematics' time grid, started from a generic soil.
 
     .venv/bin/python bench/bench_inversion.py [--traces 12] [--baseline-traces 4]
+        [--set validation/set [--layered]]
+
+With --set it also times the two-layer fit inside each whole analysis (where model_misfit is
+flagged) and prints the inversion with it included where it runs (item 8 of issue 10).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
+from onboard.analysis import pipeline  # noqa: E402
 from onboard.analysis.fitdata import prepare  # noqa: E402
 from onboard.analysis.inversion import StrengthLaw, invert  # noqa: E402
 from onboard.analysis.kinematics import measure  # noqa: E402
@@ -53,22 +58,25 @@ def traces(n: int) -> list[tuple[Soil, StrengthLaw, float, object]]:
     return out
 
 
-def set_traces(set_dir: str, n: int) -> list[tuple[Soil, StrengthLaw, Probe, float, object]]:
+def set_traces(set_dir: str, n: int, subset: str = "main"
+               ) -> list[tuple[Soil, StrengthLaw, Probe, float, object]]:
     """n sand and clay traces of the independent acceptance set (validation/set, realistic sensor):
-    (true soil, its law, the probe, gravity, the trace as t_s/accel_mps2)."""
+    (true soil, its law, the probe, gravity, the trace as t_s/accel_mps2). ``subset`` "oom": its
+    two-layer grounds instead (the top layer's soil and law), where the two-layer fit runs."""
     from types import SimpleNamespace
 
     from onboard.configfiles import load_probe
     from onboard.tracefile import read_trace_csv
     from validation.score import load_subset
 
-    entries, truths = load_subset(set_dir, "main")
+    entries, truths = load_subset(set_dir, subset)
     out = []
     for e in entries:
         t = truths[e["id"]]
-        if t["soil_class"] not in ("frictional", "cohesive"):
+        cls = t["layers"][0]["class"] if t["soil_class"] == "layered" else t["soil_class"]
+        if cls not in ("frictional", "cohesive") or (subset == "oom") != (t["soil_class"] == "layered"):
             continue
-        law = StrengthLaw.FRICTIONAL if t["soil_class"] == "frictional" else StrengthLaw.COHESIVE
+        law = StrengthLaw.FRICTIONAL if cls == "frictional" else StrengthLaw.COHESIVE
         ts, a = read_trace_csv(Path(set_dir) / e["csv"])
         soil = Soil(t["rho0_kgm3"], t["beta"], t["sigma_c_pa"], t["phi_deg"])
         out.append((soil, law, load_probe(Path(set_dir) / e["probe"]), t["gravity_mps2"],
@@ -103,19 +111,45 @@ def output_error_fit(data, law: StrengthLaw, v0: float, g: float,  # type: ignor
     return s.beta, s.rho_f_kgm3
 
 
+class _timed:
+    """While entered, the pipeline's two-layer fit is timed into ``out`` (s per call): the bench
+    wraps the module attribute the pipeline calls, so the analysis itself reads no clock."""
+
+    def __init__(self, out: list[float]) -> None:
+        self.out = out
+        self.orig = pipeline.fit_two_layers
+
+    def __enter__(self) -> None:
+        def timed(*args, **kwargs):  # type: ignore[no-untyped-def]
+            t0 = time.perf_counter()
+            try:
+                return self.orig(*args, **kwargs)
+            finally:
+                self.out.append(time.perf_counter() - t0)
+
+        pipeline.fit_two_layers = timed
+
+    def __exit__(self, *exc: object) -> None:
+        pipeline.fit_two_layers = self.orig
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--traces", type=int, default=12)
     ap.add_argument("--baseline-traces", type=int, default=4)
     ap.add_argument("--set", default=None, metavar="DIR",
                     help="take sand and clay traces of this acceptance set (validation/set) instead")
+    ap.add_argument("--layered", action="store_true",
+                    help="with --set: its two-layer grounds (the out-of-model subset) instead")
     args = ap.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     fast_t, fast_err, base_t, base_err, n_samples, dur = [], [], [], [], [], []
-    cases = (set_traces(args.set, args.traces) if args.set else
+    cases = (set_traces(args.set, args.traces, "oom" if args.layered else "main") if args.set else
              [(soil, law, PROBE, 9.81, tr) for soil, law, _v0, tr in traces(args.traces)])
-    whole_t = []
+    whole_t: list[float] = []
+    two_t: list[float] = []  # the two-layer fit's time in each whole analysis (0: it did not run)
+    timed_two = _timed(two_t)
     for i, (soil, law, probe, g, tr) in enumerate(cases):
         imp = detect_impacts(tr.t_s, tr.accel_mps2, DetectorConfig(gravity_mps2=g))[0]
         m = measure(imp, g, probe.cone_length_m)
@@ -129,9 +163,12 @@ def main() -> None:
             res = invert(data, probe, g, law)
             reps.append(time.perf_counter() - t0)
         cfg = AnalysisConfig(probe, g, resimulate=False)
+        n_two = len(two_t)
         t0 = time.perf_counter()
-        analyze_impact(imp, cfg)  # the whole analysis: classes, intervals, constants, layers
+        with timed_two:
+            analyze_impact(imp, cfg)  # the whole analysis: classes, intervals, constants, layers
         whole_t.append(time.perf_counter() - t0)
+        two_t[n_two:] = [sum(two_t[n_two:])]  # one figure per drop (0.0 where it did not run)
         fast_t.append(statistics.median(reps))
         fast_err.append(abs(res.rho_f_kgm3 / soil.rho_f_kgm3 - 1))
         if i < args.baseline_traces:
@@ -144,6 +181,13 @@ def main() -> None:
           f"{min(n_samples)}-{max(n_samples)} samples each, one core")
     print(f"fast inversion:    median {statistics.median(fast_t) * 1e3:.2f} ms "
           f"(max {max(fast_t) * 1e3:.2f} ms), median rho_f error {100 * statistics.median(fast_err):.2f} %")
+    ran = [x for x in two_t if x > 0]
+    with_two = [a + b for a, b in zip(fast_t, two_t, strict=True)]
+    print(f"two-layer fit:     ran on {len(ran)} of {len(two_t)} (where model_misfit is flagged)"
+          + (f", median {statistics.median(ran) * 1e3:.1f} ms (max {max(ran) * 1e3:.1f} ms) there"
+             if ran else ""))
+    print(f"inversion with the two-layer fit where it runs: median "
+          f"{statistics.median(with_two) * 1e3:.2f} ms (budget 5 ms)")
     print(f"whole analysis:    median {statistics.median(whole_t) * 1e3:.1f} ms "
           f"(max {max(whole_t) * 1e3:.1f} ms): detection to report, both laws, grains, the "
           "constants' refits, layers where they run")
