@@ -123,3 +123,43 @@ def test_the_onset_costs_equal_their_numpy_form(monkeypatch: pytest.MonkeyPatch)
     plain = [f(t, y, 0.015)(trials) for f in (free_costs, signed_costs)]
     for c, p in zip(compiled, plain, strict=True):
         np.testing.assert_allclose(c, p, rtol=1e-9)
+
+
+def test_the_compiled_face_solver_equals_the_python_one(monkeypatch: pytest.MonkeyPatch) -> None:
+    """linsolve.solve_bounded (exact) compiled and in Python, on the inversion's layouts (the
+    optimum often on a bound or the tie), with no hint, the right one and wrong ones: the same
+    minimiser, chi2 and face."""
+    from onboard.analysis import kernels, linsolve
+
+    if not kernels.COMPILED:
+        pytest.skip("the package was built without the C kernels")
+    rng = np.random.default_rng(21)
+    lo4, hi4 = np.array([0.5, 0.0, 0.0, -0.2]), np.array([1.9, 5.0, np.inf, 0.2])
+    cases = []
+    for trial in range(150):
+        n = 2 + trial % 3
+        b = rng.normal(size=(60, n)) * np.array([1.0, 0.5, 2.0, 3.0])[:n]
+        y = b @ (np.array([1.2, -0.3, 1.5, 0.4])[:n] + rng.normal(scale=0.7, size=n))
+        y += rng.normal(size=60)
+        tie = (linsolve.Tie(j=2, i=0, ratio=1.19, offset=-0.05 * (trial % 2)),) if n > 2 else ()
+        cases.append((b.T @ b, b.T @ y, float(y @ y), lo4[:n], hi4[:n], tie))
+
+    def run() -> list[tuple[np.ndarray, float, linsolve.Face | None, np.ndarray]]:
+        out = []
+        for g, h, yy, lo, hi, tie in cases:
+            n = h.size
+            for hint in (None, ((1,) * n, False), ((0,) * n, bool(tie))):
+                s = linsolve.solve_bounded(g, h, yy, lo, hi, tie, hint=hint)
+                out.append((s.x, s.chi2, s.face, s.reduced_hessian))
+        return out
+
+    compiled = run()
+    faces = {c[2] for c in compiled}
+    assert len(faces) >= 6  # free, on a bound, on the tie: the layouts' faces all come up
+    monkeypatch.setattr(linsolve, "bounded_solve", lambda *a: None)
+    plain = run()
+    for (xc, cc, fc, rc), (xp, cp, fp, rp) in zip(compiled, plain, strict=True):
+        assert fc == fp
+        np.testing.assert_allclose(xc, xp, rtol=1e-9, atol=1e-12)
+        assert abs(cc - cp) <= 1e-9 * (1 + abs(cp))
+        np.testing.assert_allclose(rc, rp, rtol=1e-12)

@@ -24,7 +24,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 ROWS = 23  # columns of Psi
-_VERSION = 2  # soilprobe_kernels_version() of the C source this module expects
+_VERSION = 3  # soilprobe_kernels_version() of the C source this module expects
 
 #: LinearStep.status values
 INSIDE, PROJECTED, BOUND_MET, NOT_DEFINITE = 1, 2, 0, -1
@@ -57,6 +57,8 @@ def _load() -> ctypes.CDLL | None:
         lib.linear_step.restype = ctypes.c_int
         lib.onset_costs.argtypes = [_P, _P, _I, _D, _P, _I, ctypes.c_int, _P]
         lib.onset_costs.restype = None
+        lib.bounded_solve.argtypes = [_P, _P, _D, _P, _P, _I, _I, _D, _D, _P, _P, _P, _P]
+        lib.bounded_solve.restype = ctypes.c_int
         return lib
     return None
 
@@ -355,3 +357,48 @@ def onset_costs(tt: Arrays, scale: float, tcs: FloatArray, free_fit: bool) -> Fl
     _LIB.onset_costs(tt.addrs[0], tt.addrs[1], t.size, scale, _addr(tcs), tcs.size, int(free_fit),
                      _addr(out))
     return out
+
+
+#: bounded_solve's outcomes: a face by its KKT conditions, the lowest feasible face of all, the
+#: unconstrained minimum (feasible), no feasible face (the box point nearest zero)
+ON_FACE, BEST_FACE, UNCONSTRAINED, NO_FACE = 1, 2, 3, 0
+
+
+class BoundedStep(NamedTuple):
+    """What :func:`bounded_solve` found: ``status`` (ON_FACE, BEST_FACE, UNCONSTRAINED, NO_FACE),
+    the minimiser ``x`` and its ``chi2``; ``state`` per unknown free (0), at its lower (1) or
+    upper (2) bound, and ``tie_on``, for ON_FACE and BEST_FACE."""
+
+    status: int
+    x: FloatArray
+    chi2: float
+    state: tuple[int, ...]
+    tie_on: bool
+
+
+def bounded_solve(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: FloatArray,
+                  tie_j: int, ratio: float, offset: float,
+                  hint: tuple[tuple[int, ...], bool] | None) -> BoundedStep | None:
+    """The exact minimum of yy - 2 x.h + x.G.x over 1-4 unknowns within lo..hi and, if ``tie_j``
+    >= 0, the tie x[tie_j] <= ``ratio`` x[0] + ``offset``, compiled (the steps of
+    onboard.analysis.linsolve.solve_bounded with exact=True; ``hint`` a face to try first). None
+    without the compiled kernels, or where a face's system is singular: linsolve decides those."""
+    if _LIB is None:
+        return None
+    n = h.size
+    g = np.ascontiguousarray(g, dtype=np.float64)
+    h = np.ascontiguousarray(h, dtype=np.float64)
+    lo = np.ascontiguousarray(lo, dtype=np.float64)
+    hi = np.ascontiguousarray(hi, dtype=np.float64)
+    ints = np.full(2 * (n + 1), -1, dtype=np.int64)  # the hint, then the face found
+    if hint is not None:
+        ints[:n] = hint[0]
+        ints[n] = int(hint[1])
+    out = np.empty(n + 1)  # x, chi2
+    i, o = _addr(ints), _addr(out)
+    status = int(_LIB.bounded_solve(_addr(g), _addr(h), yy, _addr(lo), _addr(hi), n, tie_j, ratio,
+                                    offset, i, o, o + 8 * n, i + 8 * (n + 1)))  # fmt: skip
+    if status < 0:
+        return None
+    face = ints[n + 1:].tolist()
+    return BoundedStep(status, out[:n], float(out[n]), tuple(face[:n]), bool(face[n] == 1))

@@ -18,6 +18,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg.lapack import dposv as _dposv
 
+from onboard.analysis.kernels import NO_FACE, UNCONSTRAINED, bounded_solve
+
 FloatArray = NDArray[np.float64]
 Matrix = list[list[float]]
 Face = tuple[tuple[int, ...], bool]
@@ -67,6 +69,10 @@ def solve_bounded(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: F
     ``face`` of a solution of a similar problem, e.g. at the previous trial beta) is tried first.
     """
     n = h.size
+    if exact and len(ties) <= 1 and all(tc.i == 0 for tc in ties):
+        fast = _compiled(g, h, yy, lo, hi, ties, hint)
+        if fast is not None:
+            return fast
     xu = solve_normal(g, h)
     if xu is not None and bool((xu >= lo).all()) and bool((xu <= hi).all()) and all(
             xu[tc.j] <= tc.ratio * xu[tc.i] + tc.offset for tc in ties):
@@ -90,6 +96,23 @@ def solve_bounded(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: F
         if sol is not None:
             return sol
     return _best_face(g, h, yy, lo, hi, ties)
+
+
+def _compiled(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: FloatArray,
+              ties: tuple[Tie, ...], hint: Face | None) -> LinearSolution | None:
+    """solve_bounded's exact search in the compiled kernels (a tie only as x[j] <= r x[0] + c),
+    None where they are not built or leave the problem to the code below (a singular face)."""
+    tie = ties[0] if ties else None
+    step = bounded_solve(g, h, yy, lo, hi, -1 if tie is None else tie.j,
+                         0.0 if tie is None else tie.ratio, 0.0 if tie is None else tie.offset, hint)
+    if step is None:
+        return None
+    n = h.size
+    if step.status == UNCONSTRAINED:
+        return LinearSolution(step.x, step.chi2, tuple(range(n)), _eye_np(n), g)
+    if step.status == NO_FACE:
+        return LinearSolution(step.x, step.chi2, (), np.zeros((n, 0)), np.zeros((0, 0)))
+    return _solution(step.x, step.chi2, g, step.state, tie if step.tie_on else None)
 
 
 def _on_face(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: FloatArray,
