@@ -163,3 +163,25 @@ def test_the_compiled_face_solver_equals_the_python_one(monkeypatch: pytest.Monk
         np.testing.assert_allclose(xc, xp, rtol=1e-9, atol=1e-12)
         assert abs(cc - cp) <= 1e-9 * (1 + abs(cp))
         np.testing.assert_allclose(rc, rp, rtol=1e-12)
+
+
+def test_the_compiled_coefficients_equal_the_python_ones() -> None:
+    """normal.Coefficients.at_beta (one compiled call) against at(geometry.Constants.of(...)) over
+    the accepted probes and the whole beta range: equal to the last bit or two (hypot's rounding
+    in the C library is not Python's)."""
+    from onboard.analysis import kernels
+    from onboard.analysis.normal import Coefficients
+    from onboard.physics import Probe
+    from onboard.physics.geometry import Constants
+
+    if not kernels.COMPILED:
+        pytest.skip("the package was built without the C kernels")
+    rng = np.random.default_rng(4)
+    for _ in range(200):
+        probe = Probe(float(rng.uniform(2, 20)), float(rng.uniform(0.03, 0.08)),
+                      float(rng.uniform(20, 45)), float(rng.uniform(0.2, 0.6)),
+                      float(rng.uniform(0.2, 0.45)), float(rng.uniform(0.3, 0.75)))
+        coef = Coefficients(probe, float(rng.choice([9.81, 1.62, 3.71])))
+        for beta in (0.003, *rng.uniform(0.003, 0.6, 4), 0.6):
+            np.testing.assert_allclose(coef.at_beta(float(beta)),
+                                       coef.at(Constants.of(probe, float(beta))), rtol=1e-15, atol=0)

@@ -11,7 +11,7 @@
 
 #define ROWS 23
 
-int soilprobe_kernels_version(void) { return 3; }
+int soilprobe_kernels_version(void) { return 4; }
 
 /* Psi (n x 23), the beta-independent columns of [B | dB/dz]: stage 1 rows [i1, i2), stage 2
  * [i2, i3), stage 3 and 4 from i3; the aftbody's area c_aft min(u, lp) where u = z - lc > 0. */
@@ -525,6 +525,10 @@ int bounded_solve(const double *g, const double *h, double yy, const double *lo,
         for (int on = 0; on < (tj >= 0 && st[tj] == 0 ? 2 : 1); on++) {
             face_system(g, h, lo, hi, nn, st, on, tj, ratio, offset, m);
             if (!gauss(m, nn, xf)) return -1;
+            /* a held unknown is its bound (elimination may leave it a rounding off: a sigma_c
+             * of -3e-14 Pa, where linsolve's stacked LU solve gives 0) */
+            for (int kk = 0; kk < nn; kk++)
+                if (st[kk]) xf[kk] = st[kk] == 1 ? lo[kk] : hi[kk];
             if (!feasible(xf, lo, hi, nn, tj, ratio, offset)) continue;
             double c2 = yy, xh = 0.0, xgx = 0.0;
             for (int a = 0; a < nn; a++) {
@@ -555,4 +559,64 @@ int bounded_solve(const double *g, const double *h, double yy, const double *lo,
     }
     *chi2 = yy - 2.0 * xh + xgx;
     return 0;
+}
+
+/* M's 32 values at normal._M_CELLS, then the 8 constants of A4's frustum term, at beta
+ * (normal.Coefficients.at of geometry.Constants.of, the same expressions in the same order) for
+ * a probe given as pr = (theta rad, radius m, mass kg, mu, K0 g). */
+void coefficients(const double *pr, double beta, double *out) {
+    const double th = pr[0], rp = pr[1], mp = pr[2], fric = pr[3], kg = pr[4];
+    const double pi = 3.141592653589793; /* math.pi */
+    const double s = sin(th), c = cos(th), t = tan(th);
+    const double q = sqrt(beta);
+    const double lc = rp / t;
+    const double k = (c / s) * (1.0 - q) / q;
+    const double b1 = (pi * s * s / 3.0) * (1.0 / beta - (q - s * s) / (q * c * c));
+    const double rmax = rp / q;
+    const double z_c = (lc / (c * c)) * (1.0 - s * s / q);
+    const double z3_depth = -z_c;
+    const double v3a7 = (pi / 3.0) * (lc * (rmax * rmax + rmax * rp) + z3_depth * (rp * rp + rmax * rp));
+    const double a3 = pi * rmax * sqrt(rmax * rmax + z_c * z_c);
+    const double f3 = pi * rp * rp * (1.0 / beta - 1.0);
+    const double ar = s * c / q, a3z = 1.0 - s * s / q, a4z = s * s / q;
+    const double a1c = pi * ar * hypot(ar, a3z) + pi * (t + ar) * hypot(t - ar, a4z);
+    /* geometry._stage2_polynomials */
+    const double p3 = pi / 3.0;
+    const double a0 = ar * lc, a1 = ar;
+    const double g0 = a3z * lc, g1 = a3z;
+    double c0 = a0 * a0, c1 = 2 * a0 * a1, c2 = a1 * a1;
+    const double cone[4] = {g0 * c0, g0 * c1 + g1 * c0, g0 * c2 + g1 * c1, g1 * c2};
+    const double e0 = lc - g0, e1 = (1.0 - 1.0 / q) - g1;
+    c0 = a0 * a0 + rp * rp + a0 * rp;
+    c1 = 2 * a0 * a1 + 2 * rp * k + a0 * k + a1 * rp;
+    c2 = a1 * a1 + k * k + a1 * k;
+    const double fr[4] = {e0 * c0, e0 * c1 + e1 * c0, e0 * c2 + e1 * c1, e1 * c2};
+    const double h1 = (1.0 - q) / q;
+    const double ring[4] = {0.0, h1 * 3 * rp * rp, h1 * 3 * rp * k, h1 * k * k};
+    const double v0 = p3 * (cone[0] + fr[0] + ring[0]) - p3 * lc * rp * rp;
+    const double v1 = p3 * (cone[1] + fr[1] + ring[1]);
+    const double v2 = p3 * (cone[2] + fr[2] + ring[2]);
+    const double v3 = p3 * (cone[3] + fr[3] + ring[3]);
+    const double t1 = v1 + p3 * 3 * rp * rp - pi * rp * rp;
+    const double t2 = v2 + p3 * 3 * rp * k;
+    const double t3 = v3 + p3 * k * k;
+    const double pc3 = v3, pc2 = v2, pc1 = v1, pc0 = v0; /* Constants.v2c */
+    const double pf2 = 3 * t3, pf1 = 2 * t2, pf0 = t1;   /* Constants.f2c */
+    /* normal.Coefficients.at */
+    const double kk = sin(th) + fric * cos(th);
+    const double mu = fric / mp;
+    const double k0 = kk * s / mp;
+    const double k1 = kk / mp;
+    const double s1 = k1 * a1c, s3 = k1 * a3;
+    const double s2c = k1 * pi * ar * hypot(ar, a3z);
+    const double v[40] = {
+        k0 * b1, k0 * pf0, k0 * pf1, k0 * pf2, k0 * pc0, k0 * pc1, k0 * pc2, k0 * pc3, k0 * f3,
+        k0 * v3a7,
+        k0 * b1, k0 * pf1, 2.0 * k0 * pf2, k0 * pc1, 2.0 * k0 * pc2, 3.0 * k0 * pc3,
+        s1, s3, mu, kg * s1, kg * s3, kg * mu, 2.0 * s1, mu, 3.0 * kg * s1, kg * s3, kg * mu, kg * mu,
+        s2c, kg * s2c, 2.0 * s2c, 3.0 * kg * s2c,
+        rp - ar * lc, k - ar, lc * (1.0 - a3z), (1.0 - 1.0 / q) - a3z,
+        rp + ar * lc, k + ar, pi * k1, pi * k1 * kg,
+    };
+    memcpy(out, v, sizeof v);
 }

@@ -147,7 +147,7 @@ class BetaProblem:
     def normal(self, beta: float, with_shift: bool = False) -> NormalAtBeta:
         """Normal equations at beta; with the depth derivative of the basis for the contact shift."""
         self.n_evals += 1
-        g6, h6 = self._current_sums().normal(Constants.of(self.probe, beta))
+        g6, h6 = self._current_sums().normal_at(beta)
         return NormalAtBeta(g6, h6, with_shift and self.contact_free)
 
     def solve(self, beta: float, law: StrengthLaw, nrm: NormalAtBeta, exact: bool = True,

@@ -24,7 +24,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 ROWS = 23  # columns of Psi
-_VERSION = 3  # soilprobe_kernels_version() of the C source this module expects
+_VERSION = 4  # soilprobe_kernels_version() of the C source this module expects
 
 #: LinearStep.status values
 INSIDE, PROJECTED, BOUND_MET, NOT_DEFINITE = 1, 2, 0, -1
@@ -59,6 +59,8 @@ def _load() -> ctypes.CDLL | None:
         lib.onset_costs.restype = None
         lib.bounded_solve.argtypes = [_P, _P, _D, _P, _P, _I, _I, _D, _D, _P, _P, _P, _P]
         lib.bounded_solve.restype = ctypes.c_int
+        lib.coefficients.argtypes = [_P, _D, _P]
+        lib.coefficients.restype = None
         return lib
     return None
 
@@ -402,3 +404,14 @@ def bounded_solve(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: F
         return None
     face = ints[n + 1:].tolist()
     return BoundedStep(status, out[:n], float(out[n]), tuple(face[:n]), bool(face[n] == 1))
+
+
+def coefficients(probe: Arrays, beta: float) -> FloatArray | None:
+    """M's values and A4's frustum constants at ``beta`` (onboard.analysis.normal.Coefficients.at
+    of onboard.physics.geometry.Constants.of in one compiled call), for ``probe`` = Arrays of
+    (theta rad, radius m, mass kg, mu, K0 g); None without the compiled kernels."""
+    if _LIB is None:
+        return None
+    out = np.empty(40)
+    _LIB.coefficients(probe.addrs[0], beta, _addr(out))
+    return out

@@ -23,7 +23,14 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.analysis.kernels import Arrays, model_accel, normal_step, psi_columns, sums_arrays
+from onboard.analysis.kernels import (
+    Arrays,
+    coefficients,
+    model_accel,
+    normal_step,
+    psi_columns,
+    sums_arrays,
+)
 from onboard.physics.force import axial_factor
 from onboard.physics.geometry import Constants
 from onboard.physics.params import Probe
@@ -62,6 +69,10 @@ class NormalSums:
         """B^T W B and B^T W y for [B | dB/dz] at the beta of ``k``: a 6 x 6 matrix and a 6-vector
         (the columns of B per unit rho_f, sigma_c and rho0 tan(phi), then their depth derivatives)."""
         return normal_step(self._sums, self._coef.at(k))
+
+    def normal_at(self, beta: float) -> tuple[FloatArray, FloatArray]:
+        """:meth:`normal` at ``beta``, its coefficients in one compiled call where built."""
+        return normal_step(self._sums, self._coef.at_beta(beta))
 
     def model(self, k: Constants, x: FloatArray) -> FloatArray:
         """B x at every fit point (m/s^2) for the soil parameters x = (rho_f, sigma_c, rho0 tan
@@ -106,6 +117,14 @@ class Coefficients:
         self._kk = axial_factor(probe)
         self._s = math.sin(probe.theta_rad)
         self._kg = probe.k0 * gravity_mps2
+        self._compiled_in = Arrays(np.array([probe.theta_rad, probe.radius_m, probe.mass_kg,
+                                             probe.friction_coefficient, self._kg]))
+
+    def at_beta(self, beta: float) -> FloatArray:
+        """:meth:`at` of ``Constants.of(probe, beta)``, in one compiled call where the kernels are
+        built (the same expressions: tests/test_kernels.py holds them equal)."""
+        out = coefficients(self._compiled_in, beta)
+        return self.at(Constants.of(self.probe, beta)) if out is None else out
 
     def at(self, k: Constants) -> FloatArray:
         """M's values and the frustum constants at the beta of ``k``."""
