@@ -435,6 +435,8 @@ static int on_face(const double *g, const double *h, double yy, const double *lo
     if (tie_on && (tj < 0 || state[tj])) return 0;
     if (!face_system(g, h, lo, hi, n, state, tie_on, tj, ratio, offset, m)) return 0;
     if (!gauss(m, n, x)) return 0;
+    for (int k = 0; k < n; k++) /* a held unknown is its bound, not a rounding off it */
+        if (state[k]) x[k] = state[k] == 1 ? lo[k] : hi[k];
     if (!feasible(x, lo, hi, n, tj, ratio, offset)) return 0;
     double gx[4], eff[4], big = 0.0;
     for (int r = 0; r < n; r++) {

@@ -148,6 +148,9 @@ def _on_face(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: FloatA
     x = _gauss(a, b)
     if x is None:
         return None
+    for k in range(n):  # a held unknown is its bound, not a rounding off it (-3e-14 for 0)
+        if state[k]:
+            x[k] = bound[k]
     for k in range(n):
         if x[k] < lol[k] - 1e-9 * (1 + abs(lol[k])) or x[k] > hil[k] + 1e-9 * (1 + abs(hil[k])):
             return None
@@ -262,6 +265,7 @@ def _best_face(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: Floa
         x = np.linalg.solve(a, b[..., None])[..., 0]
     except np.linalg.LinAlgError:  # a degenerate face: its least-squares point is still a point
         x = (np.linalg.pinv(a) @ b[..., None])[..., 0]
+    x = np.where(fixed, np.where(state == 1, lo, hi), x)  # held unknowns at their bounds exactly
     ok = ((x >= lo - 1e-9 * (1 + np.abs(lo))) & (x <= hi + 1e-9 * (1 + np.abs(hi)))).all(axis=1)
     if tie is not None:
         ok &= x[:, tie.j] <= (tie.ratio * x[:, tie.i] + tie.offset) * (1 + 1e-9) + 1e-12
