@@ -120,10 +120,12 @@ def _refine(prob: BetaProblem, law: StrengthLaw, lo_beta: float, hi_beta: float,
 
 
 def coarse_fits(data: FitData, probe: Probe, gravity_mps2: float, laws: tuple[StrengthLaw, ...],
-                medium: Medium = AIR) -> dict[StrengthLaw, InversionResult]:
+                medium: Medium = AIR, residuals: bool = True) -> dict[StrengthLaw, InversionResult]:
     """Each law's fit (rho0 free) at the best point of the bracketing grid, or at its parabola's
     vertex where that is better: no contact shift, no errors-in-variables step, no search. Chi2s
-    good enough to compare laws for a preliminary class, at a fraction of the quick fits' cost."""
+    good enough to compare laws for a preliminary class, at a fraction of the quick fits' cost.
+    ``residuals=False`` leaves out the model and its residual's rms and sigma_eff (NaN): what a
+    search that compares chi2s alone does not need (the two-layer fit's interface scan)."""
     if data.t_s.size < MIN_FIT_POINTS:
         return {law: InversionResult(False, f"too few samples in the penetration ({data.t_s.size})",
                                      law) for law in laws}
@@ -134,7 +136,8 @@ def coarse_fits(data: FitData, probe: Probe, gravity_mps2: float, laws: tuple[St
         fits = shared[law]
         j = int(np.argmin([f.chi2 for f in fits]))
         best = _grid_parabola(prob, law, _GRID, fits, j) or fits[j]
-        s2, s2_eff, model = sigma_eff2(prob, best, len(law.columns) + 1)
+        s2, s2_eff, model = sigma_eff2(prob, best, len(law.columns) + 1) if residuals \
+            else (math.nan, math.nan, np.zeros(0))
         rho_f = float(best.x[0])
         rho0 = rho_f * (1 - best.beta)
         out[law] = InversionResult(

@@ -113,7 +113,9 @@ def _subset(d: FitData, keep: NDArray[np.bool_]) -> FitData:
 def _best_law(d: FitData, probe: Probe, g: float, medium: Medium = AIR) -> InversionResult | None:
     """The better of the two laws' coarse fits (rho0 free), or None if neither has a chi2; a
     cohesive fit weaker than the softest clay is a sand's (as for a homogeneous ground, classify)."""
-    fits = coarse_fits(d, probe, g, (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE), medium)
+    # the scan compares chi2s: the residuals' rms is not needed (a fifth of a trial's cost)
+    fits = coarse_fits(d, probe, g, (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE), medium,
+                       residuals=False)
     ok = [f for f in fits.values() if math.isfinite(f.chi2)]
     fric = fits[StrengthLaw.FRICTIONAL]
     if math.isfinite(fric.chi2) and fits[StrengthLaw.COHESIVE].sigma_c_pa < softest_clay_pa(medium):
