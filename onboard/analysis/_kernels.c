@@ -11,7 +11,9 @@
 
 #define ROWS 23
 
-int soilprobe_kernels_version(void) { return 4; }
+void coefficients(const double *pr, double beta, double *out);
+
+int soilprobe_kernels_version(void) { return 5; }
 
 /* Psi (n x 23), the beta-independent columns of [B | dB/dz]: stage 1 rows [i1, i2), stage 2
  * [i2, i3), stage 3 and 4 from i3; the aftbody's area c_aft min(u, lp) where u = z - lc > 0. */
@@ -621,4 +623,15 @@ void coefficients(const double *pr, double beta, double *out) {
         rp + ar * lc, k + ar, pi * k1, pi * k1 * kg,
     };
     memcpy(out, v, sizeof v);
+}
+
+/* coefficients() at beta, then normal_step() with them: the normal equations at one trial beta
+ * in one call; out = g6 (36), then h6 (6). */
+void normal_beta(const double *pr, double beta, const double *p, const double *q,
+                 const int64_t *cells, int64_t ncells, const double *psi2_w, const double *u2,
+                 const double *z2, const double *w2, const double *wy2, int64_t n2, double *out) {
+    double coef[40];
+    coefficients(pr, beta, coef);
+    normal_step(p, q, cells, coef, ncells, psi2_w, u2, z2, w2, wy2, n2, coef + ncells, out,
+                out + 36);
 }

@@ -65,6 +65,7 @@ class NormalAtBeta:
     g6: FloatArray
     h6: FloatArray
     with_shift: bool
+    addr: int = 0  # where the compiled kernels hold g6 (h6 after it), 0 if not known
 
     @property
     def g(self) -> FloatArray:
@@ -147,8 +148,8 @@ class BetaProblem:
     def normal(self, beta: float, with_shift: bool = False) -> NormalAtBeta:
         """Normal equations at beta; with the depth derivative of the basis for the contact shift."""
         self.n_evals += 1
-        g6, h6 = self._current_sums().normal_at(beta)
-        return NormalAtBeta(g6, h6, with_shift and self.contact_free)
+        g6, h6, addr = self._current_sums().normal_at(beta)
+        return NormalAtBeta(g6, h6, with_shift and self.contact_free, addr)
 
     def solve(self, beta: float, law: StrengthLaw, nrm: NormalAtBeta, exact: bool = True,
               with_cov: bool = False) -> BetaFit:
@@ -164,7 +165,7 @@ class BetaProblem:
         rho_f = self.rho0 / (1.0 - beta) if self.rho0 is not None else 0.0
         ratio, offset = self._tie(beta)
         step = linear_step(nrm.g6, nrm.h6, self.yy, rho_f, idx_arr, n0, tj, ratio, offset, exact,
-                           with_cov)
+                           with_cov, nrm.addr)
         if step.status == INSIDE or step.status == PROJECTED:
             return BetaFit(beta, max(step.chi2, 0.0), step.x4[:3].copy(),
                            step.cov if with_cov else NO_COV, float(step.x4[3]))

@@ -24,7 +24,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 ROWS = 23  # columns of Psi
-_VERSION = 4  # soilprobe_kernels_version() of the C source this module expects
+_VERSION = 5  # soilprobe_kernels_version() of the C source this module expects
 
 #: LinearStep.status values
 INSIDE, PROJECTED, BOUND_MET, NOT_DEFINITE = 1, 2, 0, -1
@@ -61,6 +61,8 @@ def _load() -> ctypes.CDLL | None:
         lib.bounded_solve.restype = ctypes.c_int
         lib.coefficients.argtypes = [_P, _D, _P]
         lib.coefficients.restype = None
+        lib.normal_beta.argtypes = [_P, _D, _P, _P, _P, _I, _P, _P, _P, _P, _P, _I, _P]
+        lib.normal_beta.restype = None
         return lib
     return None
 
@@ -152,6 +154,21 @@ def sums_arrays(p: FloatArray, q: FloatArray, cells: IntArray, psi2_w: FloatArra
     return Arrays(p, q, cells, psi2_w, u2, z2, w2, wy2)
 
 
+def normal_beta(sums: Arrays, probe: Arrays, beta: float
+                ) -> tuple[FloatArray, FloatArray, int] | None:
+    """:func:`normal_step` with :func:`coefficients` at ``beta``, in one compiled call: B^T W B,
+    B^T W y and the address of the buffer that holds them (for :func:`linear_step`'s ``g6_addr``);
+    None without the compiled kernels."""
+    if _LIB is None:
+        return None
+    a = sums.addrs
+    out = np.empty(42)
+    o = _addr(out)
+    _LIB.normal_beta(probe.addrs[0], beta, a[0], a[1], a[2], sums.arrays[2].shape[0], a[3], a[4],
+                     a[5], a[6], a[7], sums.arrays[4].size, o)  # fmt: skip
+    return out[:36].reshape(6, 6), out[36:], o
+
+
 def normal_step(sums: Arrays, coef: FloatArray) -> tuple[FloatArray, FloatArray]:
     """B^T W B (6 x 6) and B^T W y (6) of [B | dB/dz] at one beta: ``coef`` holds M's values at
     the cells (one per cell), then the 8 constants (e0, e1, d0, d1, s0, s1, K pi, K pi g K0) of
@@ -224,7 +241,8 @@ def layout_arrays(idx4: IntArray, lo: FloatArray, hi: FloatArray) -> Arrays:
 
 
 def linear_step(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, layout: Arrays, n0: int,
-                tie_j: int, ratio: float, offset: float, exact: bool, want_cov: bool) -> LinearStep:
+                tie_j: int, ratio: float, offset: float, exact: bool, want_cov: bool,
+                g6_addr: int = 0) -> LinearStep:
     """Solve chi2 = yy - 2 x.h + x.G.x at one beta for the ``layout``'s unknowns (the first ``n0``
     of them the strength law's, any after them the contact shift) within its bounds and, if
     ``tie_j`` >= 0, the tie x[tie_j] <= ``ratio`` rho_f + ``offset``; ``rho_f`` > 0 is a given
@@ -232,13 +250,15 @@ def linear_step(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, layout:
 
     The strength law's system is cut from the 6 x 6 normal equations (rho_f's column moved to the
     right-hand side where it is given); the contact-shift row comes from the unshifted, unbounded
-    solution x0 (the shift column is (dB/dz) x0); the result is solved by Cholesky."""
+    solution x0 (the shift column is (dB/dz) x0); the result is solved by Cholesky.
+    ``g6_addr``: where :func:`normal_beta` put g6 and h6 (h6 right after it), else 0."""
     idx4, lo, hi = layout.arrays
     n = idx4.size
     if _LIB is not None:
         buf = np.empty(n * n + n + 4 + 9 + 2)  # g, h, x4, cov, (yy, chi2)
         b = _addr(buf)
-        status = _LIB.linear_step(_addr(g6), _addr(h6), yy, rho_f, layout.addrs[0], n, n0,
+        ga, ha = (g6_addr, g6_addr + 8 * 36) if g6_addr else (_addr(g6), _addr(h6))
+        status = _LIB.linear_step(ga, ha, yy, rho_f, layout.addrs[0], n, n0,
                                   layout.addrs[1], layout.addrs[2], tie_j, ratio, offset, int(exact),
                                   int(want_cov), b, b + 8 * n * n, b + 8 * (n * n + n),
                                   b + 8 * (n * n + n + 4), b + 8 * (n * n + n + 13))  # fmt: skip

@@ -27,6 +27,7 @@ from onboard.analysis.kernels import (
     Arrays,
     coefficients,
     model_accel,
+    normal_beta,
     normal_step,
     psi_columns,
     sums_arrays,
@@ -70,9 +71,14 @@ class NormalSums:
         (the columns of B per unit rho_f, sigma_c and rho0 tan(phi), then their depth derivatives)."""
         return normal_step(self._sums, self._coef.at(k))
 
-    def normal_at(self, beta: float) -> tuple[FloatArray, FloatArray]:
-        """:meth:`normal` at ``beta``, its coefficients in one compiled call where built."""
-        return normal_step(self._sums, self._coef.at_beta(beta))
+    def normal_at(self, beta: float) -> tuple[FloatArray, FloatArray, int]:
+        """:meth:`normal` at ``beta``, and the address of the buffer holding B^T W B (0 where the
+        kernels are not built): one compiled call where they are."""
+        got = normal_beta(self._sums, self._coef.compiled_in, beta)
+        if got is not None:
+            return got
+        g6, h6 = normal_step(self._sums, self._coef.at_beta(beta))
+        return g6, h6, 0
 
     def model(self, k: Constants, x: FloatArray) -> FloatArray:
         """B x at every fit point (m/s^2) for the soil parameters x = (rho_f, sigma_c, rho0 tan
@@ -117,13 +123,14 @@ class Coefficients:
         self._kk = axial_factor(probe)
         self._s = math.sin(probe.theta_rad)
         self._kg = probe.k0 * gravity_mps2
-        self._compiled_in = Arrays(np.array([probe.theta_rad, probe.radius_m, probe.mass_kg,
-                                             probe.friction_coefficient, self._kg]))
+        #: the probe as the compiled coefficients take it
+        self.compiled_in = Arrays(np.array([probe.theta_rad, probe.radius_m, probe.mass_kg,
+                                            probe.friction_coefficient, self._kg]))
 
     def at_beta(self, beta: float) -> FloatArray:
         """:meth:`at` of ``Constants.of(probe, beta)``, in one compiled call where the kernels are
         built (the same expressions: tests/test_kernels.py holds them equal)."""
-        out = coefficients(self._compiled_in, beta)
+        out = coefficients(self.compiled_in, beta)
         return self.at(Constants.of(self.probe, beta)) if out is None else out
 
     def at(self, k: Constants) -> FloatArray:
