@@ -32,10 +32,16 @@ FloatArray = NDArray[np.float64]
 #: poor ...
 FIT_POOR_SHARE = 0.08
 #: ... and above this share of the peak in a gravel or a mixed soil, whose fit points between the
-#: grains still hold the pulses too weak to be found: over the eleven main sets their RMS stayed
-#: under 0.09 of the peak; a matrix fitted with the wrong law (a clay's plateau with a gravel's
-#: frictional law: validation/cases/777001-048 before the clay-matrix rule) leaves 0.57 of it.
-GRAINY_FIT_POOR_SHARE = 0.25
+#: grains still hold the pulses too weak to be found. Over the committed main, perturbed and
+#: stress sets and four fresh draws (main and perturbed, 952 grainy reports) the RMS stayed
+#: under 0.053 of the peak; layered grounds read as grainy leave 0.15-0.25 of it (the 24 layered
+#: drops' o09, o19, o21; the committed o02), and a matrix fitted with the wrong law (a clay's
+#: plateau with a gravel's frictional law: validation/cases/777001-048 before the clay-matrix
+#: rule) 0.57. It was 0.25 until the seventeenth stop, which let o21 pass unflagged.
+GRAINY_FIT_POOR_SHARE = 0.12
+#: A grainy class whose fit leaves that much is in doubt itself (the "grains" may be a layer's
+#: structure): its confidence at most this, as for a trace flagged model_misfit.
+GRAINY_POOR_CONFIDENCE = 0.4
 LOW_CONFIDENCE = 0.6
 
 
@@ -150,9 +156,12 @@ def build_report(impact: Impact, m: MeasuredImpact, fit: InversionResult, cls: C
     # what the fit leaves over the sensor's noise: a noisy trace fitted down to its noise is no
     # poor fit (over the committed main set's sands flagged so, the RMS was 1.01-1.06 noise)
     noise = m.noise_mps2 if math.isfinite(m.noise_mps2) else 0.0
+    confidence = cls.confidence
     if not fit.success or math.sqrt(max(fit.rms_mps2**2 - noise**2, 0.0)) > poor:
         flags.add(Flag.FIT_POOR)
-    if cls.confidence < LOW_CONFIDENCE:
+        if grainy:
+            confidence = min(confidence, GRAINY_POOR_CONFIDENCE)
+    if confidence < LOW_CONFIDENCE:
         flags.add(Flag.LOW_CONFIDENCE_CLASS)
     intervals = {k: [float(a), float(b)] for k, (a, b) in fit.intervals.items()}
     if impact.missing_samples:
@@ -180,7 +189,7 @@ def build_report(impact: Impact, m: MeasuredImpact, fit: InversionResult, cls: C
     t_c = m.t_contact_s + fit.contact_shift_m / max(m.impact_velocity_mps, 1e-6)
     return SoilReport(
         impact_id=impact.impact_id, t_contact_s=t_c, soil_class=cls.soil_class,
-        class_confidence=round(cls.confidence, 4), impact_velocity_mps=m.impact_velocity_mps,
+        class_confidence=round(confidence, 4), impact_velocity_mps=m.impact_velocity_mps,
         penetration_depth_m=m.penetration_depth_m - fit.contact_shift_m,
         peak_decel_g=float(np.max(soil_a)) / G0_MPS2 if cfg.medium.water and soil_a.size
         else m.peak_decel_g, duration_s=m.duration_s - (t_c - m.t_contact_s),
