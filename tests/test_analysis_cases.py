@@ -298,3 +298,15 @@ def test_a_rest_that_flickers_by_one_adc_step_is_a_rest(name: str) -> None:
     assert "no_rest" not in rep.flags and rep.soil_class == "mixed"
     assert rep.grain_size_mm == pytest.approx(truth["grain"]["d_mm"], rel=0.1)
     assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.005)
+
+
+def test_a_layer_read_as_grains_is_not_a_confident_gravel() -> None:
+    """A sand over a clay met 4 mm above the stop: the clay's rise at the end reads as grain
+    contacts. The fit leaves 25 % of the peak (in-model grainy fits under 5.3 %): fit_poor, and
+    the class at most 0.4 (it was gravel at 1.0, nothing flagged)."""
+    rep, truth = _report("880001-o21")
+    assert truth["soil_class"] == "layered"
+    # measured: gravel at 0.4, fit_poor and low_confidence_class
+    assert "fit_poor" in rep.flags and "low_confidence_class" in rep.flags
+    assert rep.class_confidence <= 0.4
+    assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.01)
