@@ -166,9 +166,10 @@ def test_the_compiled_face_solver_equals_the_python_one(monkeypatch: pytest.Monk
 
 
 def test_the_compiled_coefficients_equal_the_python_ones() -> None:
-    """normal.Coefficients.at_beta (one compiled call) against at(geometry.Constants.of(...)) over
-    the accepted probes and the whole beta range: equal to the last bit or two (hypot's rounding
-    in the C library is not Python's)."""
+    """kernels.coefficients (the compiled coefficients kernels.normal_beta uses) against
+    normal.Coefficients.at(geometry.Constants.of(...)) over the accepted probes and the whole
+    beta range: equal to the last bit or two (hypot's rounding in the C library is not
+    Python's)."""
     from onboard.analysis import kernels
     from onboard.analysis.normal import Coefficients
     from onboard.physics import Probe
@@ -183,5 +184,5 @@ def test_the_compiled_coefficients_equal_the_python_ones() -> None:
                       float(rng.uniform(0.2, 0.45)), float(rng.uniform(0.3, 0.75)))
         coef = Coefficients(probe, float(rng.choice([9.81, 1.62, 3.71])))
         for beta in (0.003, *rng.uniform(0.003, 0.6, 4), 0.6):
-            np.testing.assert_allclose(coef.at_beta(float(beta)),
+            np.testing.assert_allclose(kernels.coefficients(coef.compiled_in, float(beta)),
                                        coef.at(Constants.of(probe, float(beta))), rtol=1e-15, atol=0)

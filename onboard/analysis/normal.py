@@ -25,7 +25,6 @@ from numpy.typing import NDArray
 
 from onboard.analysis.kernels import (
     Arrays,
-    coefficients,
     model_accel,
     normal_beta,
     normal_step,
@@ -77,7 +76,7 @@ class NormalSums:
         got = normal_beta(self._sums, self._coef.compiled_in, beta)
         if got is not None:
             return got
-        g6, h6 = normal_step(self._sums, self._coef.at_beta(beta))
+        g6, h6 = normal_step(self._sums, self._coef.at(Constants.of(self.probe, beta)))
         return g6, h6, 0
 
     def model(self, k: Constants, x: FloatArray) -> FloatArray:
@@ -123,15 +122,9 @@ class Coefficients:
         self._kk = axial_factor(probe)
         self._s = math.sin(probe.theta_rad)
         self._kg = probe.k0 * gravity_mps2
-        #: the probe as the compiled coefficients take it
+        #: the probe as the compiled coefficients (kernels.normal_beta) take it
         self.compiled_in = Arrays(np.array([probe.theta_rad, probe.radius_m, probe.mass_kg,
                                             probe.friction_coefficient, self._kg]))
-
-    def at_beta(self, beta: float) -> FloatArray:
-        """:meth:`at` of ``Constants.of(probe, beta)``, in one compiled call where the kernels are
-        built (the same expressions: tests/test_kernels.py holds them equal)."""
-        out = coefficients(self.compiled_in, beta)
-        return self.at(Constants.of(self.probe, beta)) if out is None else out
 
     def at(self, k: Constants) -> FloatArray:
         """M's values and the frustum constants at the beta of ``k``."""

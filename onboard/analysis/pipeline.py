@@ -197,7 +197,8 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
             # trace (an interface is a change of slope at a depth of its own), nor where the
             # model's own fill stands in for a clipped peak (the fit would read itself). A trace
             # merely flagged model_misfit keeps its reading, whose sd grows with the residual
-            m, fit, data = _gain_read(impact, m, fit, quick, data, clip, cfg, grains, m_grains)
+            m, fit, data = _gain_read(impact, m, fit, quick, data, clip, cfg, grains, m_grains,
+                                      dt)
         soil_a = soil_accel(m, cfg)
         # the contact is the fit's now, and so is its uncertainty
         m = dataclasses.replace(m, contact_sd_s=contact_sd_s(data, fit, cfg, m, m_grains, dt))
@@ -237,16 +238,17 @@ SMOOTH_LAWS = (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE)
 
 def _gain_read(impact: Impact, m: MeasuredImpact, fit: InversionResult, quick: InversionResult,
                data: FitData, clip: Clipping, cfg: AnalysisConfig,
-               grains: NDArray[np.bool_] | None, m_grains: MeasuredImpact
+               grains: NDArray[np.bool_] | None, m_grains: MeasuredImpact, dt_s: float
                ) -> tuple[MeasuredImpact, InversionResult, FitData]:
     """The kinematics measured again with the gain the penetration reads (trace_gain) at the
     contact ``fit`` moved to, and the fit made and reanchored again on them; as they were where
     nothing is read or the new fit fails. The gain is read with rho0 free (from ``quick``'s beta,
-    the class's fit, where rho0 is given): knowing rho0 should not move the speed."""
+    the class's fit, where rho0 is given): knowing rho0 should not move the speed. ``dt_s``: the
+    trace's sample interval (s)."""
     free = fit if cfg.rho0_kgm3 is None else invert(
         data, cfg.probe, cfg.gravity_mps2, fit.law, intervals=False, start_beta=quick.beta,
         search_span=CONSTANT_SEARCH_SPAN, medium=cfg.medium)
-    tg = trace_gain(data, free, cfg.probe, cfg.gravity_mps2, m.scale_sd, None, cfg.medium)
+    tg = trace_gain(data, free, cfg.probe, cfg.gravity_mps2, m.scale_sd, cfg.medium)
     if tg is None:
         return m, fit, data
     shift_s = fit.contact_shift_m / max(m.impact_velocity_mps, 1e-6)
@@ -262,7 +264,7 @@ def _gain_read(impact: Impact, m: MeasuredImpact, fit: InversionResult, quick: I
     # fit wants by as much: a refit that moves it much further (a sample's travel more) has
     # found another optimum, not the gain's (a gravel whose contact then ran 0.7 ms early)
     allowed_m = abs(fit.contact_shift_m) + abs(tg.gain - 1.0) * cfg.probe.cone_length_m \
-        + m.impact_velocity_mps * sample_interval_s(impact.t_s)
+        + m.impact_velocity_mps * dt_s
     if not fit2.success or abs(fit2.contact_shift_m) > allowed_m:
         return m, fit, data
     return reanchored(impact, m2, fit2, data2, clip, cfg, grains, m_grains)

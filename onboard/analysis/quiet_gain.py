@@ -63,6 +63,17 @@ def rest_reads_low(diff: float, var: float, g_read: float, g_read_sd: float) -> 
     return g_read - diff > REST_LOW_SD * sd
 
 
+def combined_gain(offset: float, var: float, prior_sd: float) -> tuple[float, float] | None:
+    """(gain, its 1 sd), relative to the nominal: a reading ``offset`` from it (relative, its
+    variance ``var``) combined by their variances with the gain in use (1 +- ``prior_sd``); None
+    for a reading that is not finite or lies beyond GAIN_OUTLIER_SD sd of the two together."""
+    prior = prior_sd * prior_sd
+    if not math.isfinite(offset) or abs(offset) > GAIN_OUTLIER_SD * math.sqrt(prior + var):
+        return None
+    w = prior / (prior + var)
+    return 1.0 + w * offset, math.sqrt(prior * var / (prior + var))
+
+
 def calibrated_gain(diff: float, diff_var: float, g: float, gain_sd: float) -> tuple[float, float]:
     """(gain, its 1 sd), both relative to the nominal: the stated gain (1 +- ``gain_sd``) combined,
     by their variances, with what the quiet segments read, (rest mean - free-fall mean) / g
@@ -71,15 +82,13 @@ def calibrated_gain(diff: float, diff_var: float, g: float, gain_sd: float) -> t
     the stated gain keeps that within 1 sd: a rest a little off vertical reads low too."""
     if gain_sd <= 0.0:
         return 1.0, gain_sd
-    meas = diff / g
     var = diff_var / (g * g) + GAIN_FLOOR**2
-    prior = gain_sd * gain_sd
-    if not math.isfinite(meas) or abs(meas - 1.0) > GAIN_OUTLIER_SD * math.sqrt(prior + var):
-        return 1.0, gain_sd
     if var > (GAIN_READING_MAX_SHARE * gain_sd) ** 2:
         return 1.0, gain_sd  # too short or noisy a reading to improve on the stated gain
-    w = prior / (prior + var)
-    gain, sd = 1.0 + w * (meas - 1.0), math.sqrt(prior * var / (prior + var))
+    got = combined_gain(diff / g - 1.0, var, gain_sd)
+    if got is None:
+        return 1.0, gain_sd
+    gain, sd = got
     if gain < 1.0:
         # a rest that is not quite vertical reads low as well (g cos(tilt)): the stated gain
         # stays within the interval

@@ -23,7 +23,7 @@ import numpy as np
 
 from onboard.analysis.fitdata import FitData
 from onboard.analysis.inversion import InversionResult, invert
-from onboard.analysis.quiet_gain import GAIN_OUTLIER_SD
+from onboard.analysis.quiet_gain import combined_gain
 from onboard.analysis.refits import CONSTANT_SEARCH_SPAN
 from onboard.physics.medium import AIR, Medium
 from onboard.physics.params import Probe
@@ -47,10 +47,10 @@ class TraceGain:
 
 
 def trace_gain(data: FitData, fit: InversionResult, probe: Probe, gravity_mps2: float,
-               prior_sd: float, rho0_kgm3: float | None = None, medium: Medium = AIR
-               ) -> TraceGain | None:
+               prior_sd: float, medium: Medium = AIR) -> TraceGain | None:
     """The gain the penetration reads (``fit``: a fit of ``data`` with rho0 free, its law and
-    beta the profile's), combined with the one in use, known to ``prior_sd`` (relative, 1 sd).
+    beta the profile's; the profile's fits leave rho0 free too, so that knowing it does not move
+    the speed), combined with the one in use, known to ``prior_sd`` (relative, 1 sd).
     None where nothing is read: no prior uncertainty, a failed or flat profile, a vertex beyond
     the profile's points (two more towards it once) or GAIN_OUTLIER_SD sd of the prior (the
     model does not explain the trace)."""
@@ -62,11 +62,11 @@ def trace_gain(data: FitData, fit: InversionResult, probe: Probe, gravity_mps2: 
     def at(i: int) -> tuple[float, float] | None:
         if i not in chi2:
             d = i * h
-            # each fit searches beta afresh (a bounded Brent about the start): a fit that settles
-            # near its start reads the start's misfit as the gain's
-            # the data of a measurement whose gain was off by 1 + d: divided by it
+            # the data of a measurement whose gain was off by 1 + d: divided by it. Each fit
+            # searches beta afresh (a bounded Brent about the start): a fit that settles near its
+            # start reads the start's misfit as the gain's
             f = invert(data.scaled(1.0 / (1.0 + d)) if i else data, probe, gravity_mps2, fit.law,
-                       rho0_kgm3, intervals=False, start_beta=fit.beta,
+                       None, intervals=False, start_beta=fit.beta,
                        search_span=CONSTANT_SEARCH_SPAN, medium=medium)
             if not (f.success and math.isfinite(f.chi2)):
                 return None
@@ -90,12 +90,10 @@ def trace_gain(data: FitData, fit: InversionResult, probe: Probe, gravity_mps2: 
     centre = min(chi2, key=lambda i: abs(i * h - vertex))
     s2_eff = chi2[centre][1]
     reading_var = 2.0 * s2_eff / curv + TRACE_GAIN_FLOOR**2
-    prior = prior_sd * prior_sd
-    if abs(vertex) > GAIN_OUTLIER_SD * math.sqrt(prior + reading_var):
+    got = combined_gain(vertex, reading_var, prior_sd)
+    if got is None:
         return None
-    w = prior / (prior + reading_var)
-    return TraceGain(1.0 + vertex, math.sqrt(reading_var), 1.0 + w * vertex,
-                     math.sqrt(prior * reading_var / (prior + reading_var)))
+    return TraceGain(1.0 + vertex, math.sqrt(reading_var), *got)
 
 
 def _vertex(chi2: dict[int, tuple[float, float]], h: float) -> tuple[float, float]:
