@@ -429,7 +429,8 @@ def bounded_solve(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: F
 def coefficients(probe: Arrays, beta: float) -> FloatArray | None:
     """M's values and A4's frustum constants at ``beta`` (onboard.analysis.normal.Coefficients.at
     of onboard.physics.geometry.Constants.of in one compiled call), for ``probe`` = Arrays of
-    (theta rad, radius m, mass kg, mu, K0 g); None without the compiled kernels."""
+    (theta rad, radius m, mass kg, mu, K0 g); None without the compiled kernels. The pipeline
+    takes them inside :func:`normal_beta`; this call alone is what tests/test_kernels.py checks."""
     if _LIB is None:
         return None
     out = np.empty(40)
