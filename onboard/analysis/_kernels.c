@@ -9,11 +9,13 @@
 #include <stdint.h>
 #include <string.h>
 
+#include "_kernels.h"
+
 #define ROWS 23
 
 void coefficients(const double *pr, double beta, double *out);
 
-int soilprobe_kernels_version(void) { return 5; }
+int soilprobe_kernels_version(void) { return 6; }
 
 /* Psi (n x 23), the beta-independent columns of [B | dB/dz]: stage 1 rows [i1, i2), stage 2
  * [i2, i3), stage 3 and 4 from i3; the aftbody's area c_aft min(u, lp) where u = z - lc > 0. */

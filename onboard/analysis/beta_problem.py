@@ -9,6 +9,7 @@ In water the strength law's overburden is effective, (rho0 - rho_w) g Z: the thi
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from enum import StrEnum
@@ -17,7 +18,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from onboard.analysis.fitdata import FitData
-from onboard.analysis.kernels import INSIDE, NOT_DEFINITE, PROJECTED, Arrays, layout_arrays, linear_step
+from onboard.analysis.kernels import (
+    INSIDE,
+    NOT_DEFINITE,
+    PROJECTED,
+    Arrays,
+    CoarseLayouts,
+    coarse_layouts,
+    layout_arrays,
+    linear_step,
+)
 from onboard.analysis.linsolve import Face, LinearSolution, Tie, solve_bounded
 from onboard.analysis.normal import NormalSums, model_at
 from onboard.physics.geometry import Constants
@@ -80,7 +90,8 @@ class BetaProblem:
     """Normal equations per beta for one data set, shared by every strength law."""
 
     def __init__(self, data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: float | None,
-                 rho_w_kgm3: float = 0.0, contact_free: bool = True):
+                 rho_w_kgm3: float = 0.0, contact_free: bool = True,
+                 sums: NormalSums | None = None):
         self.data, self.probe, self.g, self.rho0 = data, probe, gravity_mps2, rho0_kgm3
         # False: the depth origin is fixed (a lower layer's data, whose depths the contact set)
         self.contact_free = contact_free
@@ -89,7 +100,8 @@ class BetaProblem:
         self.y = data.accel_mps2
         self.yy = float(self.y @ (self.w * self.y))
         self._a_tilde = data.a_smooth_mps2
-        self._sums: NormalSums | None = None  # for the current data and a_tilde
+        # for the current data and a_tilde; ``sums``: made already for these data (RunSums)
+        self._sums: NormalSums | None = sums
         self.n_evals = 0
         self._layouts: dict[tuple[StrengthLaw, bool], tuple[list[int], FloatArray, FloatArray]] = {}
         self._faces: dict[tuple[StrengthLaw, bool], Face] = {}  # last constrained optimum, by layout
@@ -179,6 +191,23 @@ class BetaProblem:
             h[n0] = -float(hl[3:] @ x0)
         return self._bounded(beta, law, shift, g, h, yy, exact, with_cov, rho_f)
 
+    def coarse(self, laws: tuple[StrengthLaw, ...], grid: Arrays) -> dict[StrengthLaw, BetaFit] | None:
+        """Each law's best fit on the beta ``grid`` (Arrays of the betas), or at the vertex of the
+        parabola through the best grid point and its neighbours where that is better: what
+        :meth:`solve` at each grid beta (not exact) and at the vertex (exact) find, in one compiled
+        call (rho0 free, no shift). None where the kernels are not built or leave a solve to the
+        Python path: the caller then takes those steps itself."""
+        if self.rho0 is not None or len(laws) > 2:
+            return None
+        got = self._current_sums().coarse(self.yy, grid, _coarse_packed(laws, self.rho_w),
+                                          TAN_PHI_MAX, -TAN_PHI_MAX * self.rho_w)
+        if got is None:
+            return None
+        rows, made = got
+        self.n_evals += made
+        return {law: BetaFit(float(r[0]), float(r[1]), r[2:5].copy(), NO_COV)
+                for law, r in zip(laws, rows, strict=True)}
+
     def _bounded(self, beta: float, law: StrengthLaw, shift: bool, g: FloatArray, h: FloatArray,
                  yy: float, exact: bool, with_cov: bool, rho_f: float = 0.0) -> BetaFit:
         """min yy - 2 x.h + x.G.x over the layout's unknowns within their bounds and the tie."""
@@ -218,16 +247,29 @@ class BetaProblem:
         """Unknowns (indices into rho_f, sigma_c, X, c) and their bounds, cached per law."""
         key = (law, shift)
         if key not in self._layouts:
-            cols = list(law.columns) + ([3] if shift else [])
-            tan_max = math.tan(math.radians(PHI_MAX_DEG))
-            bound = {0: rho_f_bounds(self.rho_w, law),
-                     1: (0.0, SIGMA_C_MAX_PA), 3: (-SHIFT_MAX_M, SHIFT_MAX_M),
-                     2: (0.0, math.inf) if self.rho0 is None else
-                     (0.0, max(self.rho0 - self.rho_w, 0.0) * tan_max)}
-            idx = cols if self.rho0 is None else cols[1:]
-            self._layouts[key] = (idx, np.array([bound[c][0] for c in idx]),
-                                  np.array([bound[c][1] for c in idx]))
+            self._layouts[key] = _layout_of(law, shift, self.rho0, self.rho_w)
         return self._layouts[key]
+
+
+def _layout_of(law: StrengthLaw, shift: bool, rho0: float | None, rho_w: float
+               ) -> tuple[list[int], FloatArray, FloatArray]:
+    """BetaProblem's unknowns of ``law`` (the contact ``shift`` too, or not) and their bounds."""
+    cols = list(law.columns) + ([3] if shift else [])
+    bound = {0: rho_f_bounds(rho_w, law), 1: (0.0, SIGMA_C_MAX_PA), 3: (-SHIFT_MAX_M, SHIFT_MAX_M),
+             2: (0.0, math.inf) if rho0 is None else (0.0, max(rho0 - rho_w, 0.0) * TAN_PHI_MAX)}
+    idx = cols if rho0 is None else cols[1:]
+    return idx, np.array([bound[c][0] for c in idx]), np.array([bound[c][1] for c in idx])
+
+
+@functools.lru_cache(maxsize=16)
+def _coarse_packed(laws: tuple[StrengthLaw, ...], rho_w: float) -> CoarseLayouts:
+    """The laws' layouts (rho0 free, no shift) as kernels.coarse_fit takes them, made once."""
+    rows = []
+    for law in laws:
+        idx, lo, hi = _layout_of(law, False, None, rho_w)
+        rows.append((np.array(idx, dtype=np.int64), lo, hi, idx.index(2) if 2 in idx else -1))
+    return coarse_layouts(rows)
+
 
 def rho_f_bounds(rho_w: float, law: StrengthLaw | None = None) -> tuple[float, float]:
     """rho_f's range (kg/m^3): solid fractions 0.2-0.72 of dry grains; under water (rho_w > 0) a

@@ -42,15 +42,18 @@ from onboard.analysis.beta_profile import (
     with_floor,
 )
 from onboard.analysis.fitdata import FitData
+from onboard.analysis.kernels import Arrays
+from onboard.analysis.normal import NormalSums
 from onboard.physics.medium import AIR, Medium
 from onboard.physics.params import Probe
 
-__all__ = ["InversionResult", "StrengthLaw", "coarse_fits", "invert", "quick_fits", "warm_up"]
+__all__ = ["InversionResult", "StrengthLaw", "coarse_best", "coarse_fits", "invert", "quick_fits", "warm_up"]
 
 FloatArray = NDArray[np.float64]
 
 _GRID = np.geomspace(BETA_MIN, BETA_MAX, 8)  # the bracketing grid of a search without a start
 _GRID.setflags(write=False)
+_GRID_ARRAYS = Arrays(_GRID)  # the grid as the compiled coarse fit takes it
 MIN_FIT_POINTS = 12
 CHI2_TOL = 0.005
 
@@ -120,22 +123,22 @@ def _refine(prob: BetaProblem, law: StrengthLaw, lo_beta: float, hi_beta: float,
 
 
 def coarse_fits(data: FitData, probe: Probe, gravity_mps2: float, laws: tuple[StrengthLaw, ...],
-                medium: Medium = AIR, residuals: bool = True) -> dict[StrengthLaw, InversionResult]:
+                medium: Medium = AIR, residuals: bool = True, sums: NormalSums | None = None
+                ) -> dict[StrengthLaw, InversionResult]:
     """Each law's fit (rho0 free) at the best point of the bracketing grid, or at its parabola's
     vertex where that is better: no contact shift, no errors-in-variables step, no search. Chi2s
     good enough to compare laws for a preliminary class, at a fraction of the quick fits' cost.
     ``residuals=False`` leaves out the model and its residual's rms and sigma_eff (NaN): what a
-    search that compares chi2s alone does not need (the two-layer fit's interface scan)."""
+    search that compares chi2s alone does not need (the two-layer fit's interface scan). ``sums``:
+    the data's normal sums, made already (a run of a larger data set's, normal.RunSums)."""
     if data.t_s.size < MIN_FIT_POINTS:
         return {law: InversionResult(False, f"too few samples in the penetration ({data.t_s.size})",
                                      law) for law in laws}
-    prob = BetaProblem(data, probe, gravity_mps2, None, medium.overburden_offset_kgm3)
-    shared = _profile_search(prob, laws, _GRID)
+    prob = BetaProblem(data, probe, gravity_mps2, None, medium.overburden_offset_kgm3, sums=sums)
+    bests = coarse_best(prob, laws)
     out: dict[StrengthLaw, InversionResult] = {}
     for law in laws:
-        fits = shared[law]
-        j = int(np.argmin([f.chi2 for f in fits]))
-        best = _grid_parabola(prob, law, _GRID, fits, j) or fits[j]
+        best = bests[law]
         s2, s2_eff, model = sigma_eff2(prob, best, len(law.columns) + 1) if residuals \
             else (math.nan, math.nan, np.zeros(0))
         rho_f = float(best.x[0])
@@ -146,6 +149,23 @@ def coarse_fits(data: FitData, probe: Probe, gravity_mps2: float, laws: tuple[St
             phi_deg=_phi_deg(best, rho0, prob.rho_w),
             chi2=best.chi2, rms_mps2=math.sqrt(s2), sigma_eff_mps2=math.sqrt(s2_eff),
             n_evals=prob.n_evals, model_accel_mps2=model)
+    return out
+
+
+def coarse_best(prob: BetaProblem, laws: tuple[StrengthLaw, ...]) -> dict[StrengthLaw, BetaFit]:
+    """Each law's coarse fit as a BetaFit (rho0 free): the bracketing grid's best point, or its
+    parabola's vertex where that is better (compiled where the kernels are built)."""
+    return prob.coarse(laws, _GRID_ARRAYS) or _coarse_python(prob, laws)
+
+
+def _coarse_python(prob: BetaProblem, laws: tuple[StrengthLaw, ...]) -> dict[StrengthLaw, BetaFit]:
+    """BetaProblem.coarse's steps in Python: the grid's best fit per law, or its parabola's."""
+    shared = _profile_search(prob, laws, _GRID)
+    out = {}
+    for law in laws:
+        fits = shared[law]
+        j = int(np.argmin([f.chi2 for f in fits]))
+        out[law] = _grid_parabola(prob, law, _GRID, fits, j) or fits[j]
     return out
 
 

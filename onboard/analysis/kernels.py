@@ -1,10 +1,12 @@
 """The inversion's inner loops (pure): the normal sums at one beta, the Psi columns, the model, and
-the linear solve at one beta.
+the linear solve at one beta; and a whole coarse fit (grid and parabola step) in one call.
 
 Each runs some forty times per fit on arrays of 23 x 6 or 4 x 4, where numpy's per-call cost is
-most of the time. They are compiled C (``_kernels.c``, built with the package; loaded with ctypes,
-no Python API) and, where the package was built without a compiler, the same computations in numpy
-below, a few times slower. tests/test_kernels.py holds the two equal. ``COMPILED`` says which runs.
+most of the time. They are compiled C (``_kernels.c`` and ``_coarse.c``, built with the package;
+loaded with ctypes, no Python API) and, where the package was built without a compiler, the same
+computations in numpy below, a few times slower (the coarse fit: its steps in Python,
+inversion._coarse_python). tests/test_kernels.py and tests/test_coarse_kernel.py hold the two
+equal. ``COMPILED`` says which runs.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 ROWS = 23  # columns of Psi
-_VERSION = 5  # soilprobe_kernels_version() of the C source this module expects
+_VERSION = 6  # soilprobe_kernels_version() of the C source this module expects
 
 #: LinearStep.status values
 INSIDE, PROJECTED, BOUND_MET, NOT_DEFINITE = 1, 2, 0, -1
@@ -63,6 +65,9 @@ def _load() -> ctypes.CDLL | None:
         lib.coefficients.restype = None
         lib.normal_beta.argtypes = [_P, _D, _P, _P, _P, _I, _P, _P, _P, _P, _P, _I, _P]
         lib.normal_beta.restype = None
+        lib.coarse_fit.argtypes = [_P, _P, _P, _P, _I, _P, _P, _P, _P, _P, _I, _D, _P, _I, _I, _P,
+                                   _P, _P, _P, _P, _D, _D, _P, _P]
+        lib.coarse_fit.restype = ctypes.c_int
         return lib
     return None
 
@@ -436,3 +441,43 @@ def coefficients(probe: Arrays, beta: float) -> FloatArray | None:
     out = np.empty(40)
     _LIB.coefficients(probe.addrs[0], beta, _addr(out))
     return out
+
+
+class CoarseLayouts(NamedTuple):
+    """Strength laws' layouts packed for :func:`coarse_fit`: per law (at most 2) its unknowns
+    (4 slots), how many, their bounds and the tie's unknown (-1: none)."""
+
+    arrays: Arrays  # idx (laws x 4), nidx, lo (laws x 4), hi (laws x 4), tj
+    n_laws: int
+
+
+def coarse_layouts(layouts: list[tuple[IntArray, FloatArray, FloatArray, int]]) -> CoarseLayouts:
+    """Pack (unknowns, lo, hi, tie's unknown) per law for :func:`coarse_fit`."""
+    k = len(layouts)
+    idx = np.zeros((k, 4), dtype=np.int64)
+    lo, hi = np.zeros((k, 4)), np.zeros((k, 4))
+    for i, (ix, lw, hg, _) in enumerate(layouts):
+        idx[i, :ix.size], lo[i, :ix.size], hi[i, :ix.size] = ix, lw, hg
+    nidx = np.array([ix.size for ix, *_ in layouts], dtype=np.int64)
+    tj = np.array([t for *_, t in layouts], dtype=np.int64)
+    return CoarseLayouts(Arrays(idx, nidx, lo, hi, tj), k)
+
+
+def coarse_fit(sums: Arrays, probe: Arrays, yy: float, grid: Arrays, layouts: CoarseLayouts,
+               tan_max: float, offset: float) -> tuple[FloatArray, int] | None:
+    """Each law's coarse fit (rho0 free, no shift) in one compiled call: the bounded solve at every
+    beta of ``grid`` (Arrays of the betas), then at the vertex of the parabola (in log beta) through
+    the best grid point and its neighbours where that is better; the tie is X <= ``tan_max``
+    (1 - beta) rho_f + ``offset``. Returns the rows (beta, chi2, rho_f, sigma_c, X) per law and the
+    normal equations made, or None without the compiled kernels or where a solve needs the Python
+    path (a system that is not positive definite, a singular face)."""
+    if _LIB is None or layouts.n_laws > 2 or grid.arrays[0].size > 16:
+        return None
+    a, la = sums.addrs, layouts.arrays.addrs
+    out = np.empty((layouts.n_laws, 5))
+    evals = np.zeros(1, dtype=np.int64)
+    ok = _LIB.coarse_fit(probe.addrs[0], a[0], a[1], a[2], sums.arrays[2].shape[0], a[3], a[4],
+                         a[5], a[6], a[7], sums.arrays[4].size, yy, grid.addrs[0],
+                         grid.arrays[0].size, layouts.n_laws, la[0], la[1], la[2], la[3], la[4],
+                         tan_max, offset, _addr(out), _addr(evals))  # fmt: skip
+    return (out, int(evals[0])) if ok else None

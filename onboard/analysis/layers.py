@@ -23,9 +23,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from onboard.analysis.beta_problem import BetaFit, BetaProblem
 from onboard.analysis.classify import softest_clay_pa
 from onboard.analysis.fitdata import FitData
-from onboard.analysis.inversion import InversionResult, StrengthLaw, coarse_fits, invert
+from onboard.analysis.inversion import (
+    MIN_FIT_POINTS,
+    InversionResult,
+    StrengthLaw,
+    coarse_best,
+    invert,
+)
+from onboard.analysis.normal import NormalSums, RunSums
 from onboard.physics.medium import AIR, Medium
 from onboard.physics.params import Probe
 
@@ -47,6 +55,7 @@ MIN_LAYER_POINTS = 16
 #: anti-alias filter smears the step over a few samples, and the contact's error moves it by one
 #: or two.
 GUARD_SAMPLES = 4
+_LAWS = (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE)  # a layer's laws
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,17 +119,32 @@ def _subset(d: FitData, keep: NDArray[np.bool_]) -> FitData:
                    d.a_smooth_mps2[keep], d.fluid_mps2[keep] if d.fluid_mps2 is not None else None)
 
 
-def _best_law(d: FitData, probe: Probe, g: float, medium: Medium = AIR) -> InversionResult | None:
+@dataclass(frozen=True, slots=True)
+class _Side:
+    """One layer's coarse fit at a trial interface: the law chosen and its fit."""
+
+    law: StrengthLaw
+    fit: BetaFit
+
+    @property
+    def chi2(self) -> float:
+        return self.fit.chi2
+
+
+def _best_law(d: FitData, probe: Probe, g: float, medium: Medium = AIR,
+              sums: NormalSums | None = None) -> _Side | None:
     """The better of the two laws' coarse fits (rho0 free), or None if neither has a chi2; a
-    cohesive fit weaker than the softest clay is a sand's (as for a homogeneous ground, classify)."""
-    # the scan compares chi2s: the residuals' rms is not needed (a fifth of a trial's cost)
-    fits = coarse_fits(d, probe, g, (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE), medium,
-                       residuals=False)
-    ok = [f for f in fits.values() if math.isfinite(f.chi2)]
-    fric = fits[StrengthLaw.FRICTIONAL]
-    if math.isfinite(fric.chi2) and fits[StrengthLaw.COHESIVE].sigma_c_pa < softest_clay_pa(medium):
-        return fric
-    return min(ok, key=lambda f: f.chi2) if ok else None
+    cohesive fit weaker than the softest clay is a sand's (as for a homogeneous ground, classify).
+    ``sums``: the normal sums of ``d``, made already."""
+    if d.t_s.size < MIN_FIT_POINTS:
+        return None
+    prob = BetaProblem(d, probe, g, None, medium.overburden_offset_kgm3, sums=sums)
+    fits = coarse_best(prob, _LAWS)
+    fric, coh = fits[StrengthLaw.FRICTIONAL], fits[StrengthLaw.COHESIVE]
+    if math.isfinite(fric.chi2) and float(coh.x[1]) < softest_clay_pa(medium):
+        return _Side(StrengthLaw.FRICTIONAL, fric)
+    ok = [_Side(law, f) for law, f in fits.items() if math.isfinite(f.chi2)]
+    return min(ok, key=lambda s: s.chi2) if ok else None
 
 
 def fit_two_layers(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: float | None,
@@ -235,11 +259,12 @@ def _sigma2(fu: InversionResult, fl: InversionResult) -> float:
     return max(fu.sigma_eff_mps2, fl.sigma_eff_mps2) ** 2
 
 
-def _final(d: FitData, coarse: InversionResult, probe: Probe, g: float, rho0: float | None,
+def _final(d: FitData, coarse: _Side, probe: Probe, g: float, rho0: float | None,
            medium: Medium, top: bool) -> InversionResult:
     """A layer's full fit of the law its coarse fit chose, from that fit's beta; the contact is free
     in the top layer's only (the lower one's depths are the contact's)."""
-    start = coarse.beta if rho0 is None and math.isfinite(coarse.beta) else None
+    beta = coarse.fit.beta
+    start = beta if rho0 is None and math.isfinite(beta) else None
     # the lower layer too gets the full search the intervals need (a quick fit settles near its
     # start: its phi erred 5.2 deg at the median on 11 drops, 1.4 with the search)
     return invert(d, probe, g, coarse.law, rho0, start_beta=start, medium=medium,
@@ -254,7 +279,8 @@ class _Scan:
         """``dt_s``: the sensor's sample interval (s)."""
         self.data, self.probe, self.g, self.medium, self.dt_s = data, probe, g, medium, dt_s
         self.guard_s = GUARD_SAMPLES * dt_s
-        self.tried: dict[float, tuple[float, float, InversionResult, InversionResult]] = {}
+        self.tried: dict[float, tuple[float, float, _Side, _Side]] = {}
+        self._runs: RunSums | None = None  # made at the first trial
 
     def masks(self, zi: float) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
         """The samples of the upper and the lower layer: those within the guard of the interface's
@@ -271,12 +297,29 @@ class _Scan:
         upper, lower = self.masks(zi)
         if upper.sum() < MIN_LAYER_POINTS or lower.sum() < MIN_LAYER_POINTS:
             return
-        fu = _best_law(_subset(self.data, upper), self.probe, self.g, self.medium)
-        fl = _best_law(_subset(self.data, lower), self.probe, self.g, self.medium)
+        fu = _best_law(_subset(self.data, upper), self.probe, self.g, self.medium,
+                       self._run_sums(upper))
+        fl = _best_law(_subset(self.data, lower), self.probe, self.g, self.medium,
+                       self._run_sums(lower))
         if fu is not None and fl is not None:
             self.tried[zi] = (fu.chi2 + fl.chi2, zi, fu, fl)
 
-    def best(self) -> tuple[float, float, InversionResult, InversionResult] | None:
+    def _run_sums(self, keep: NDArray[np.bool_]) -> NormalSums | None:
+        """The normal sums of the rows ``keep`` from the data's Psi where they are one run (a
+        layer's always are), else None (the fit makes its own)."""
+        k = int(np.count_nonzero(keep))
+        start = int(np.argmax(keep))
+        if not keep[start:start + k].all():
+            return None
+        if self._runs is None:
+            d = self.data
+            dvdt = self.g - d.a_smooth_mps2 if d.fluid_mps2 is None else \
+                self.g - d.a_smooth_mps2 - d.fluid_mps2
+            self._runs = RunSums(d.depth_m, d.v_mps, dvdt, d.weight, d.accel_mps2, self.probe,
+                                 self.g)
+        return self._runs.run(start, start + k)[0]
+
+    def best(self) -> tuple[float, float, _Side, _Side] | None:
         return min(self.tried.values(), key=lambda x: x[0]) if self.tried else None
 
     def interval(self, zi: float, half_m: float, sigma2: float) -> tuple[float, float]:

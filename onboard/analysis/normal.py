@@ -25,6 +25,8 @@ from numpy.typing import NDArray
 
 from onboard.analysis.kernels import (
     Arrays,
+    CoarseLayouts,
+    coarse_fit,
     model_accel,
     normal_beta,
     normal_step,
@@ -65,6 +67,16 @@ class NormalSums:
                                  w[s2], w[s2] * y_mps2[s2])  # fmt: skip
         self._model_in: Arrays | None = None  # for model(), made on first use
 
+    @classmethod
+    def _of(cls, probe: Probe, coef: Coefficients, psi: FloatArray, i2: int, u2: FloatArray,
+            z2: FloatArray, sums: Arrays) -> NormalSums:
+        """Sums made elsewhere (RunSums): Psi's rows, the first stage-2 row, its rows' u and Z,
+        and the kernels' inputs."""
+        self = cls.__new__(cls)
+        self.probe, self._coef, self._psi, self._i2, self._u2, self._z2 = probe, coef, psi, i2, u2, z2
+        self._sums, self._model_in = sums, None
+        return self
+
     def normal(self, k: Constants) -> tuple[FloatArray, FloatArray]:
         """B^T W B and B^T W y for [B | dB/dz] at the beta of ``k``: a 6 x 6 matrix and a 6-vector
         (the columns of B per unit rho_f, sigma_c and rho0 tan(phi), then their depth derivatives)."""
@@ -79,6 +91,12 @@ class NormalSums:
         g6, h6 = normal_step(self._sums, self._coef.at(Constants.of(self.probe, beta)))
         return g6, h6, 0
 
+    def coarse(self, yy: float, grid: Arrays, layouts: CoarseLayouts, tan_max: float,
+               offset: float) -> tuple[FloatArray, int] | None:
+        """kernels.coarse_fit on these sums (``yy`` = y.W.y): per law (beta, chi2, rho_f,
+        sigma_c, X) and the normal equations made, or None (the Python path decides)."""
+        return coarse_fit(self._sums, self._coef.compiled_in, yy, grid, layouts, tan_max, offset)
+
     def model(self, k: Constants, x: FloatArray) -> FloatArray:
         """B x at every fit point (m/s^2) for the soil parameters x = (rho_f, sigma_c, rho0 tan
         phi) at the beta of ``k``: what force_basis(...) @ x gives, from the same sums."""
@@ -86,6 +104,38 @@ class NormalSums:
             self._model_in = Arrays(self._psi, self._u2, self._z2)
         return model_accel(self._model_in, self._i2, _M_CELL_ARRAY, self._coef.at(k),
                            np.ascontiguousarray(x, dtype=np.float64))  # fmt: skip
+
+
+class RunSums:
+    """The normal sums of any run of consecutive rows of one data set (the layer above or below a
+    trial interface): Psi once for all rows, then one product over the run's rows, which are
+    views (no copy, no Psi per run). Arguments as NormalSums'."""
+
+    def __init__(self, z_m: FloatArray, v_mps: FloatArray, dvdt_mps2: FloatArray, w: FloatArray,
+                 y_mps2: FloatArray, probe: Probe, gravity_mps2: float) -> None:
+        self.probe, self.n = probe, z_m.size
+        self._coef = Coefficients(probe, gravity_mps2)
+        psi, self._i2, self._u2, self._z2, s2 = _psi(z_m, v_mps, dvdt_mps2, probe)
+        self._psi, self._s2 = psi, s2
+        self._psi_w = psi * w[:, None]
+        self._w, self._y, self._wy = w, y_mps2, w * y_mps2
+
+    def run(self, start: int, stop: int) -> tuple[NormalSums, float]:
+        """The NormalSums of rows start..stop-1 and their y.W.y."""
+        if not 0 <= start < stop <= self.n:
+            raise ValueError(f"rows {start}..{stop} are not a run of {self.n} rows")
+        s = slice(start, stop)
+        psi, psi_w = self._psi[s], self._psi_w[s]
+        # the run's stage-2 rows: where the two ranges overlap
+        a2, b2 = max(self._s2.start, start), min(self._s2.stop, stop)
+        s2 = slice(a2, max(a2, b2))
+        i0, k = a2 - self._s2.start, s2.stop - s2.start
+        u2, z2 = self._u2[i0:i0 + k], self._z2[i0:i0 + k]
+        sums = sums_arrays(psi.T @ psi_w, psi_w.T @ self._y[s], _M_CELL_ARRAY, self._psi_w[s2], u2,
+                           z2, self._w[s2], self._wy[s2])  # fmt: skip
+        i2 = min(max(self._i2 - start, 0), stop - start)
+        return NormalSums._of(self.probe, self._coef, psi, i2, u2, z2, sums), \
+            float(self._wy[s] @ self._y[s])
 
 
 def model_at(z_m: FloatArray, v_mps: FloatArray, dvdt_mps2: FloatArray, probe: Probe,

@@ -1,0 +1,108 @@
+/* The coarse fit of one data set (inversion.coarse_fits) in one call: each law's bounded linear
+ * solve on the bracketing grid of beta, then at the vertex of the parabola through the grid's best
+ * point and its neighbours. The same steps, in the same order and arithmetic, as the Python path
+ * (BetaProblem.normal and .solve, inversion._grid_parabola), which stays for whatever this leaves
+ * to it. rho0 is free (the coarse fits'), no contact shift. */
+#include <math.h>
+#include <stdint.h>
+
+#include "_kernels.h"
+
+/* Python's max(c, 0.0): a NaN stays NaN */
+static double floor0(double c) { return 0.0 > c ? 0.0 : c; }
+
+/* One solve at beta of the normal equations in nb (g6 then h6) for layout l; 1 done, 0 the caller
+ * decides (the Python path). exact: as BetaProblem.solve's; out = (chi2, x0, x1, x2). */
+static int solve_at(const double *nb, double beta, double yy, const int64_t *idx, int64_t n,
+                    const double *lo, const double *hi, int64_t tj, double tan_max,
+                    double offset, int exact, double *out) {
+    double g[16], h[4], x4[4], cov[9], st[2];
+    /* the tie's ratio and offset as BetaProblem gives them (zeros without a tie, as solve_bounded) */
+    const double ratio = tj >= 0 ? tan_max * (1 - beta) : 0.0;
+    offset = tj >= 0 ? offset : 0.0;
+    int status = linear_step(nb, nb + 36, yy, 0.0, idx, n, n, lo, hi, tj, ratio, offset, exact, 0,
+                             g, h, x4, cov, st);
+    if (status == 1 || status == 2) {
+        out[0] = floor0(st[1]);
+        for (int k = 0; k < 3; k++) out[1 + k] = x4[k];
+        return 1;
+    }
+    if (status != 0 || !exact) return 0; /* not positive definite: linsolve's LU decides */
+    int64_t ints[10];
+    for (int k = 0; k < 10; k++) ints[k] = -1; /* no hint: a coarse fit's first exact solve */
+    double x[4], chi2;
+    if (bounded_solve(g, h, st[0], lo, hi, n, tj, ratio, offset, ints, x, &chi2, ints + n + 1) < 0)
+        return 0;
+    out[0] = floor0(chi2);
+    out[1] = out[2] = out[3] = 0.0;
+    for (int a = 0; a < n; a++) out[1 + idx[a]] = x[a];
+    return 1;
+}
+
+/* inversion._vertex_of: the vertex of the parabola through three points; 0 if it opens
+ * downwards or is flat. */
+static int vertex_of(const double *x, const double *y, double *v) {
+    const double d01 = (y[1] - y[0]) / (x[1] - x[0]), d12 = (y[2] - y[1]) / (x[2] - x[1]);
+    const double a = (d12 - d01) / (x[2] - x[0]);
+    if (!(a > 0)) return 0;
+    *v = 0.5 * (x[0] + x[1]) - d01 / (2.0 * a);
+    return 1;
+}
+
+/* pr, p ... n2: the data's normal sums as normal_beta takes them; yy = y.W.y; grid: m betas
+ * (m <= 16); per law l < nlaws (<= 2): its unknowns idx[4 l ..] (nidx[l] of them), bounds
+ * lo, hi [4 l ..], the tie's unknown tj[l] (-1: none), X <= tan_max (1 - beta) rho_f + offset.
+ * out[5 l ..] = (beta, chi2, rho_f, sigma_c, X) of law l's best; evals[0] = the normal equations
+ * made. Returns 1, or 0 where a solve needs the Python path (nothing in out is then meant). */
+int coarse_fit(const double *pr, const double *p, const double *q, const int64_t *cells,
+               int64_t ncells, const double *psi2_w, const double *u2, const double *z2,
+               const double *w2, const double *wy2, int64_t n2, double yy, const double *grid,
+               int64_t m, int64_t nlaws, const int64_t *idx, const int64_t *nidx,
+               const double *lo, const double *hi, const int64_t *tj, double tan_max,
+               double offset, double *out, int64_t *evals) {
+    double nb[42], fits[2][16][4];
+    if (m > 16 || nlaws > 2) return 0;
+    int64_t made = 0;
+    for (int i = 0; i < m; i++) {
+        normal_beta(pr, grid[i], p, q, cells, ncells, psi2_w, u2, z2, w2, wy2, n2, nb);
+        made++;
+        for (int l = 0; l < nlaws; l++)
+            if (!solve_at(nb, grid[i], yy, idx + 4 * l, nidx[l], lo + 4 * l, hi + 4 * l, tj[l],
+                          tan_max, offset, 0, fits[l][i]))
+                return 0;
+    }
+    for (int l = 0; l < nlaws; l++) {
+        int j = 0; /* np.argmin: the first minimum, or the first NaN */
+        for (int i = 0; i < m; i++) {
+            if (isnan(fits[l][i][0])) { j = i; break; }
+            if (fits[l][i][0] < fits[l][j][0]) j = i;
+        }
+        const double *best = fits[l][j];
+        double bb = grid[j], vf[4];
+        if (0 < j && j < m - 1) {
+            double x[3], y[3], v;
+            for (int k = 0; k < 3; k++) {
+                x[k] = log(grid[j - 1 + k]);
+                y[k] = fits[l][j - 1 + k][0];
+            }
+            if (vertex_of(x, y, &v)) {
+                double lb = x[0] > v ? x[0] : v; /* min(max(v, x0), x2) */
+                lb = x[2] < lb ? x[2] : lb;
+                const double beta = exp(lb);
+                normal_beta(pr, beta, p, q, cells, ncells, psi2_w, u2, z2, w2, wy2, n2, nb);
+                made++;
+                if (!solve_at(nb, beta, yy, idx + 4 * l, nidx[l], lo + 4 * l, hi + 4 * l, tj[l],
+                              tan_max, offset, 1, vf))
+                    return 0;
+                if (vf[0] < best[0]) {
+                    best = vf;
+                    bb = beta;
+                }
+            }
+        }
+        out[5 * l] = bb;
+        for (int k = 0; k < 4; k++) out[5 * l + 1 + k] = best[k];
+    }
+    evals[0] = made;
+    return 1;
+}

@@ -1,0 +1,110 @@
+"""The compiled coarse fit (kernels.coarse_fit) against the Python steps it replaces, and the normal
+sums of a run of rows (normal.RunSums) against those made from the run's own data."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from onboard.analysis import kernels
+from onboard.analysis.beta_problem import BetaProblem, StrengthLaw
+from onboard.analysis.fitdata import FitData
+from onboard.analysis.inversion import _GRID_ARRAYS, _coarse_python, coarse_best
+from onboard.analysis.normal import NormalSums, RunSums
+from onboard.physics import Probe
+from onboard.physics.geometry import Constants
+
+LAWS = (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE)
+
+
+def _data(rng: np.random.Generator, probe: Probe, law: StrengthLaw, noise: float) -> FitData:
+    """A penetration's fit points from the linear model itself at a drawn soil, plus noise."""
+    n = int(rng.integers(40, 400))
+    depth = probe.cone_length_m + probe.aftbody_length_m * 0.8 + float(rng.uniform(0.05, 0.4))
+    z = np.linspace(0.0005, depth, n)
+    v = float(rng.uniform(3.4, 20.0)) * np.sqrt(np.clip(1.0 - z / (1.05 * depth), 0.0, None)) + 0.2
+    t = np.concatenate(([0.0], np.cumsum(np.diff(z) / v[1:])))
+    beta = float(np.exp(rng.uniform(np.log(0.01), np.log(0.3))))
+    rho_f = float(rng.uniform(1400, 2100))
+    x = np.array([rho_f, float(rng.uniform(1e4, 2e5)), 0.0]) if law is StrengthLaw.COHESIVE else \
+        np.array([rho_f, 0.0, rho_f * (1 - beta) * np.tan(np.radians(rng.uniform(30, 45)))])
+    w = rng.integers(1, 4, n).astype(float)
+    a_smooth = np.full(n, 200.0)
+    sums = NormalSums(z, v, 9.81 - a_smooth, w, np.zeros(n), probe, 9.81)
+    clean = sums.model(Constants.of(probe, beta), x)
+    y = clean + rng.normal(0.0, noise * float(np.max(np.abs(clean))), n) / np.sqrt(w)
+    return FitData(t, z, v, y, w, clean)
+
+
+def test_the_compiled_coarse_fit_equals_the_python_steps() -> None:
+    """Both laws on sands and clays, some fits held on a bound (a clay's phi at 0, a sand's sigma_c
+    at 0), in air and under water: the same beta, chi2, soil and count of normal equations as the
+    grid search and parabola step in Python, to the last bit."""
+    if not kernels.COMPILED:
+        pytest.skip("the package was built without the C kernels")
+    rng = np.random.default_rng(31)
+    on_bound = 0
+    for trial in range(120):
+        probe = Probe(float(rng.uniform(2, 20)), float(rng.uniform(0.03, 0.08)),
+                      float(rng.uniform(20, 45)), float(rng.uniform(0.2, 0.6)),
+                      float(rng.uniform(0.2, 0.45)), float(rng.uniform(0.3, 0.75)))
+        law = LAWS[trial % 2]
+        d = _data(rng, probe, law, float(rng.choice([0.002, 0.02, 0.2])))
+        rho_w = 1025.0 if trial % 5 == 0 else 0.0
+        compiled = BetaProblem(d, probe, 9.81, None, rho_w)
+        got = compiled.coarse(LAWS, _GRID_ARRAYS)
+        assert got is not None
+        plain = BetaProblem(d, probe, 9.81, None, rho_w)
+        want = _coarse_python(plain, LAWS)
+        assert compiled.n_evals == plain.n_evals
+        for lw in LAWS:
+            assert got[lw].beta == want[lw].beta
+            assert got[lw].chi2 == want[lw].chi2
+            np.testing.assert_array_equal(got[lw].x, want[lw].x)
+            on_bound += int(got[lw].x[1] == 0.0 or got[lw].x[2] == 0.0)
+    assert on_bound >= 20  # the bounded solves were exercised, not only interior optima
+
+
+def test_the_coarse_fit_leaves_what_it_cannot_solve_to_python() -> None:
+    """A singular system (every point at one depth): the kernel declines, the caller's Python
+    steps decide, and the fit of rho0 given is never the kernel's."""
+    if not kernels.COMPILED:
+        pytest.skip("the package was built without the C kernels")
+    probe = Probe(8.0, 0.05, 30.0, 0.4, 0.3, 0.5)
+    n = 30
+    z = np.full(n, 0.2)
+    d = FitData(np.arange(n) * 1e-4, z, np.full(n, 3.0), np.full(n, 100.0), np.ones(n),
+                np.full(n, 100.0))
+    assert BetaProblem(d, probe, 9.81, None).coarse(LAWS, _GRID_ARRAYS) is None
+    fits = coarse_best(BetaProblem(d, probe, 9.81, None), LAWS)  # the Python steps decide
+    assert set(fits) == set(LAWS) and all(np.isfinite(f.chi2) for f in fits.values())
+    good = _data(np.random.default_rng(2), probe, StrengthLaw.FRICTIONAL, 0.01)
+    assert BetaProblem(good, probe, 9.81, 1600.0).coarse(LAWS, _GRID_ARRAYS) is None
+
+
+def test_a_run_of_rows_has_the_normal_sums_of_its_own_data() -> None:
+    """Heads, tails and middles, inside stage 2 and beyond it: the normal equations, y.W.y and
+    the model of RunSums.run equal NormalSums of the same rows; a run that is not one is refused."""
+    probe = Probe(8.0, 0.051, 30.0, 0.4, 0.3, 0.5)
+    rng = np.random.default_rng(5)
+    n = 300
+    z = np.sort(rng.uniform(0.0, probe.cone_length_m / np.cos(probe.theta_rad) ** 2 + 0.3, n))
+    v, dvdt = rng.uniform(0.5, 12.0, n), rng.normal(0.0, 300.0, n)
+    w, y = rng.integers(1, 4, n).astype(float), rng.normal(0.0, 200.0, n)
+    runs = RunSums(z, v, dvdt, w, y, probe, 9.81)
+    x = np.array([1700.0, 2.0e4, 800.0])
+    stage2 = int(np.searchsorted(z, probe.cone_length_m))
+    for a, b in ((0, 40), (0, stage2 + 3), (stage2 + 2, n), (stage2 - 5, stage2 + 5), (250, n),
+                 (0, n)):
+        s = slice(a, b)
+        own = NormalSums(z[s], v[s], dvdt[s], w[s], y[s], probe, 9.81)
+        got, yy = runs.run(a, b)
+        assert yy == pytest.approx(float(y[s] @ (w[s] * y[s])), rel=1e-13)
+        for beta in (0.004, 0.05, 0.4):
+            k = Constants.of(probe, beta)
+            for gv, ov in zip(got.normal(k), own.normal(k), strict=True):
+                np.testing.assert_allclose(gv, ov, rtol=1e-12, atol=1e-12 * float(np.abs(ov).max()))
+            np.testing.assert_allclose(got.model(k, x), own.model(k, x), rtol=1e-13)
+    for a, b in ((5, 5), (-1, 10), (0, n + 1)):
+        with pytest.raises(ValueError, match="not a run"):
+            runs.run(a, b)
