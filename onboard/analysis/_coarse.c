@@ -13,6 +13,7 @@ static double floor0(double c) { return 0.0 > c ? 0.0 : c; }
 
 /* One solve at beta of the normal equations in nb (g6 then h6) for layout l; 1 done, 0 the caller
  * decides (the Python path). exact: as BetaProblem.solve's; out = (chi2, x0, x1, x2). */
+/* nb: normal equations of B alone (normal_beta_cols, 3 columns): no shift reads the rest */
 static int solve_at(const double *nb, double beta, double yy, const int64_t *idx, int64_t n,
                     const double *lo, const double *hi, int64_t tj, double tan_max,
                     double offset, int exact, double *out) {
@@ -64,7 +65,7 @@ int coarse_fit(const double *pr, const double *p, const double *q, const int64_t
     if (m > 16 || nlaws > 2) return 0;
     int64_t made = 0;
     for (int i = 0; i < m; i++) {
-        normal_beta(pr, grid[i], p, q, cells, ncells, psi2_w, u2, z2, w2, wy2, n2, nb);
+        normal_beta_cols(pr, grid[i], p, q, cells, ncells, psi2_w, u2, z2, w2, wy2, n2, 3, nb);
         made++;
         for (int l = 0; l < nlaws; l++)
             if (!solve_at(nb, grid[i], yy, idx + 4 * l, nidx[l], lo + 4 * l, hi + 4 * l, tj[l],
@@ -89,7 +90,7 @@ int coarse_fit(const double *pr, const double *p, const double *q, const int64_t
                 double lb = x[0] > v ? x[0] : v; /* min(max(v, x0), x2) */
                 lb = x[2] < lb ? x[2] : lb;
                 const double beta = exp(lb);
-                normal_beta(pr, beta, p, q, cells, ncells, psi2_w, u2, z2, w2, wy2, n2, nb);
+                normal_beta_cols(pr, beta, p, q, cells, ncells, psi2_w, u2, z2, w2, wy2, n2, 3, nb);
                 made++;
                 if (!solve_at(nb, beta, yy, idx + 4 * l, nidx[l], lo + 4 * l, hi + 4 * l, tj[l],
                               tan_max, offset, 1, vf))

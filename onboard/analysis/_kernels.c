@@ -15,7 +15,7 @@
 
 void coefficients(const double *pr, double beta, double *out);
 
-int soilprobe_kernels_version(void) { return 6; }
+int soilprobe_kernels_version(void) { return 8; }
 
 /* Psi (n x 23), the beta-independent columns of [B | dB/dz]: stage 1 rows [i1, i2), stage 2
  * [i2, i3), stage 3 and 4 from i3; the aftbody's area c_aft min(u, lp) where u = z - lc > 0. */
@@ -73,31 +73,47 @@ static void frustum_at(const double *fr, double u, double *f, double *fp) {
 }
 
 /* B^T W B (6 x 6, g6) and B^T W y (6, h6) at one beta: M from values at cells, P = Psi^T W Psi
- * (23 x 23), q = Psi^T W y, and the frustum term on the n2 stage-2 rows. */
-void normal_step(const double *p, const double *q, const int64_t *cells, const double *values,
+ * (23 x 23), q = Psi^T W y, and the frustum term on the n2 stage-2 rows; of the first nc columns
+ * of [B | dB/dz] only (3: B alone, what a fit without the contact shift reads; the rest zero).
+ * Each entry is the same sum, in the same order, whatever nc. */
+void normal_cols(const double *p, const double *q, const int64_t *cells, const double *values,
                  int64_t ncells, const double *psi2_w, const double *u2, const double *z2,
-                 const double *w2, const double *wy2, int64_t n2, const double *fr, double *g6,
-                 double *h6) {
+                 const double *w2, const double *wy2, int64_t n2, const double *fr, int nc,
+                 double *g6, double *h6) {
     double m[ROWS * 6], pm[ROWS * 6], pe[ROWS * 6];
     fill_m(cells, values, ncells, m);
+    /* P M over M's nonzero entries only, column by column, each sum in ascending row order: the
+     * terms a dense product adds beyond these are exact zeros, so the sums are the dense ones to
+     * the bit, for a quarter of the work */
+    int nz[6], rows_nz[6][ROWS];
+    double vals_nz[6][ROWS];
+    for (int j = 0; j < nc; j++) {
+        nz[j] = 0;
+        for (int s = 0; s < ROWS; s++)
+            if (m[s * 6 + j] != 0.0) {
+                rows_nz[j][nz[j]] = s;
+                vals_nz[j][nz[j]++] = m[s * 6 + j];
+            }
+    }
     memset(pm, 0, sizeof pm);
-    for (int r = 0; r < ROWS; r++)
-        for (int s = 0; s < ROWS; s++) {
-            double prs = p[r * ROWS + s];
-            if (prs != 0.0)
-                for (int j = 0; j < 6; j++) pm[r * 6 + j] += prs * m[s * 6 + j];
+    for (int j = 0; j < nc; j++)
+        for (int k = 0; k < nz[j]; k++) {
+            /* the rows' sums are independent: innermost, they do not wait on each other */
+            const double *ps = p + rows_nz[j][k], v = vals_nz[j][k];
+            for (int r = 0; r < ROWS; r++) pm[r * 6 + j] += ps[r * ROWS] * v;
         }
     memset(g6, 0, sizeof(double) * 36);
     memset(h6, 0, sizeof(double) * 6);
     for (int r = 0; r < ROWS; r++)
-        for (int i = 0; i < 6; i++) {
+        for (int i = 0; i < nc; i++) {
             double mri = m[r * 6 + i];
             if (mri == 0.0) continue;
             h6[i] += mri * q[r];
-            for (int j = 0; j < 6; j++) g6[i * 6 + j] += mri * pm[r * 6 + j];
+            for (int j = 0; j < nc; j++) g6[i * 6 + j] += mri * pm[r * 6 + j];
         }
     if (n2 == 0) return;
     static const int cols[4] = {1, 2, 4, 5};
+    const int ncol = nc == 6 ? 4 : 2; /* the frustum's columns among the first nc */
     double c = fr[6], ckg = fr[7];
     memset(pe, 0, sizeof pe);
     double ee[36];
@@ -110,19 +126,19 @@ void normal_step(const double *p, const double *q, const int64_t *cells, const d
         for (int r = 0; r < ROWS; r++) {
             double a = prow[r];
             if (a == 0.0) continue;
-            for (int k = 0; k < 4; k++) pe[r * 6 + cols[k]] += a * e[cols[k]];
+            for (int k = 0; k < ncol; k++) pe[r * 6 + cols[k]] += a * e[cols[k]];
         }
-        for (int k = 0; k < 4; k++) {
+        for (int k = 0; k < ncol; k++) {
             int ak = cols[k];
             h6[ak] += e[ak] * wy2[i];
-            for (int l = 0; l < 4; l++) ee[ak * 6 + cols[l]] += e[ak] * w2[i] * e[cols[l]];
+            for (int l = 0; l < ncol; l++) ee[ak * 6 + cols[l]] += e[ak] * w2[i] * e[cols[l]];
         }
     }
     for (int r = 0; r < ROWS; r++)
-        for (int i = 0; i < 6; i++) {
+        for (int i = 0; i < nc; i++) {
             double mri = m[r * 6 + i];
             if (mri == 0.0) continue;
-            for (int k = 0; k < 4; k++) {
+            for (int k = 0; k < ncol; k++) {
                 int j = cols[k];
                 double v = mri * pe[r * 6 + j];
                 g6[i * 6 + j] += v;
@@ -130,6 +146,13 @@ void normal_step(const double *p, const double *q, const int64_t *cells, const d
             }
         }
     for (int k = 0; k < 36; k++) g6[k] += ee[k];
+}
+
+void normal_step(const double *p, const double *q, const int64_t *cells, const double *values,
+                 int64_t ncells, const double *psi2_w, const double *u2, const double *z2,
+                 const double *w2, const double *wy2, int64_t n2, const double *fr, double *g6,
+                 double *h6) {
+    normal_cols(p, q, cells, values, ncells, psi2_w, u2, z2, w2, wy2, n2, fr, 6, g6, h6);
 }
 
 /* B x at every row (out, n) from Psi (n x 23), M, and the frustum term on rows i2 .. i2 + n2. */
@@ -632,8 +655,16 @@ void coefficients(const double *pr, double beta, double *out) {
 void normal_beta(const double *pr, double beta, const double *p, const double *q,
                  const int64_t *cells, int64_t ncells, const double *psi2_w, const double *u2,
                  const double *z2, const double *w2, const double *wy2, int64_t n2, double *out) {
+    normal_beta_cols(pr, beta, p, q, cells, ncells, psi2_w, u2, z2, w2, wy2, n2, 6, out);
+}
+
+/* normal_beta of the first nc columns only (normal_cols) */
+void normal_beta_cols(const double *pr, double beta, const double *p, const double *q,
+                      const int64_t *cells, int64_t ncells, const double *psi2_w, const double *u2,
+                      const double *z2, const double *w2, const double *wy2, int64_t n2, int nc,
+                      double *out) {
     double coef[40];
     coefficients(pr, beta, coef);
-    normal_step(p, q, cells, coef, ncells, psi2_w, u2, z2, w2, wy2, n2, coef + ncells, out,
+    normal_cols(p, q, cells, coef, ncells, psi2_w, u2, z2, w2, wy2, n2, coef + ncells, nc, out,
                 out + 36);
 }

@@ -21,10 +21,13 @@ from onboard.analysis.fitdata import FitData
 from onboard.analysis.kernels import (
     INSIDE,
     NOT_DEFINITE,
+    OFF_FACES,
+    ON_A_FACE,
     PROJECTED,
     Arrays,
     CoarseLayouts,
     coarse_layouts,
+    exact_step,
     layout_arrays,
     linear_step,
 )
@@ -176,6 +179,14 @@ class BetaProblem:
         idx_arr, n0, tj = self._layout_arrays(law, shift)
         rho_f = self.rho0 / (1.0 - beta) if self.rho0 is not None else 0.0
         ratio, offset = self._tie(beta)
+        if exact and not with_cov:
+            fast = exact_step(nrm.g6, nrm.h6, self.yy, rho_f, idx_arr, n0, tj, ratio, offset,
+                              self._faces.get((law, shift)), nrm.addr)
+            if fast is not None and fast.status in (INSIDE, ON_A_FACE, OFF_FACES):
+                if fast.face is not None:
+                    self._faces[(law, shift)] = fast.face
+                return BetaFit(beta, max(fast.chi2, 0.0), fast.x4[:3].copy(), NO_COV,
+                               float(fast.x4[3]))
         step = linear_step(nrm.g6, nrm.h6, self.yy, rho_f, idx_arr, n0, tj, ratio, offset, exact,
                            with_cov, nrm.addr)
         if step.status == INSIDE or step.status == PROJECTED:

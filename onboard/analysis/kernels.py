@@ -26,7 +26,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 ROWS = 23  # columns of Psi
-_VERSION = 6  # soilprobe_kernels_version() of the C source this module expects
+_VERSION = 8  # soilprobe_kernels_version() of the C source this module expects
 
 #: LinearStep.status values
 INSIDE, PROJECTED, BOUND_MET, NOT_DEFINITE = 1, 2, 0, -1
@@ -68,6 +68,9 @@ def _load() -> ctypes.CDLL | None:
         lib.coarse_fit.argtypes = [_P, _P, _P, _P, _I, _P, _P, _P, _P, _P, _I, _D, _P, _I, _I, _P,
                                    _P, _P, _P, _P, _D, _D, _P, _P]
         lib.coarse_fit.restype = ctypes.c_int
+        lib.exact_step.argtypes = [_P, _P, _D, _D, _P, _I, _I, _P, _P, _I, _D, _D, _P, _P, _P, _P,
+                                   _P, _P, _P]
+        lib.exact_step.restype = ctypes.c_int
         return lib
     return None
 
@@ -94,6 +97,14 @@ class Arrays:
     def __init__(self, *arrays: NDArray[np.generic]) -> None:
         self.arrays = tuple(np.ascontiguousarray(a) for a in arrays)
         self.addrs = tuple(_addr(a) for a in self.arrays)
+
+    @classmethod
+    def joined(cls, first: Arrays, then: Arrays) -> Arrays:
+        """Both sets in turn, their addresses as they were taken (what changes beside what does
+        not: a run's sums beside its stage-2 rows, normal.RunSums)."""
+        out = cls.__new__(cls)
+        out.arrays, out.addrs = first.arrays + then.arrays, first.addrs + then.addrs
+        return out
 
 
 def psi_columns(z: FloatArray, v: FloatArray, a: FloatArray, lc: float, lp: float, c_aft: float,
@@ -272,6 +283,54 @@ def linear_step(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, layout:
                           buf[k:k + 4], float(buf[k + 14]), buf[k + 4:k + 13].reshape(3, 3))
     return _linear_step_numpy(np.ascontiguousarray(g6), np.ascontiguousarray(h6), yy, rho_f, idx4,
                               n0, lo, hi, tie_j, ratio, offset, exact, want_cov)
+
+
+class ExactStep(NamedTuple):
+    """What :func:`exact_step` found: ``status`` INSIDE, ON_A_FACE (``face`` holds it),
+    OFF_FACES (the face solver's minimum is unconstrained after all, or on no face), or, where the
+    caller decides, BOUND_MET (a singular face) or NOT_DEFINITE, with ``g``, ``h``, ``yy`` the
+    cut system as :func:`linear_step` gives it."""
+
+    status: int
+    g: FloatArray
+    h: FloatArray
+    yy: float
+    x4: FloatArray
+    chi2: float
+    face: tuple[tuple[int, ...], bool] | None
+
+
+ON_A_FACE, OFF_FACES = 3, 4  # ExactStep.status values beyond linear_step's
+
+
+def exact_step(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, layout: Arrays, n0: int,
+               tie_j: int, ratio: float, offset: float,
+               hint: tuple[tuple[int, ...], bool] | None, g6_addr: int = 0) -> ExactStep | None:
+    """:func:`linear_step` (exact, no covariance) and, where it meets a bound, the face solver of
+    :func:`bounded_solve` on its cut system (``hint`` tried first), in one compiled call; None
+    without the compiled kernels."""
+    if _LIB is None:
+        return None
+    idx4 = layout.arrays[0]
+    n = idx4.size
+    buf = np.empty(n * n + n + 4 + 9 + 2)  # g, h, x4, cov, (yy, chi2)
+    ints = np.full(2 * (n + 1), -1, dtype=np.int64)  # the hint, then the face found
+    if hint is not None:
+        ints[:n] = hint[0]
+        ints[n] = int(hint[1])
+    b, i = _addr(buf), _addr(ints)
+    ga, ha = (g6_addr, g6_addr + 8 * 36) if g6_addr else (_addr(g6), _addr(h6))
+    status = int(_LIB.exact_step(ga, ha, yy, rho_f, layout.addrs[0], n, n0, layout.addrs[1],
+                                 layout.addrs[2], tie_j, ratio, offset, i, b, b + 8 * n * n,
+                                 b + 8 * (n * n + n), b + 8 * (n * n + n + 4),
+                                 b + 8 * (n * n + n + 13), i + 8 * (n + 1)))  # fmt: skip
+    k = n * n + n
+    face = None
+    if status == ON_A_FACE:
+        got = ints[n + 1:].tolist()
+        face = (tuple(got[:n]), bool(got[n] == 1))
+    return ExactStep(status, buf[:n * n].reshape(n, n), buf[n * n:k], float(buf[k + 13]),
+                     buf[k:k + 4], float(buf[k + 14]), face)
 
 
 def _linear_step_numpy(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, idx4: IntArray,

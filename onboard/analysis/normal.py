@@ -119,6 +119,8 @@ class RunSums:
         self._psi, self._s2 = psi, s2
         self._psi_w = psi * w[:, None]
         self._w, self._y, self._wy = w, y_mps2, w * y_mps2
+        # the stage-2 part of a run's kernel inputs, by its rows: most runs share one of a few
+        self._stage2: dict[tuple[int, int], tuple[Arrays, FloatArray, FloatArray]] = {}
 
     def run(self, start: int, stop: int) -> tuple[NormalSums, float]:
         """The NormalSums of rows start..stop-1 and their y.W.y."""
@@ -127,12 +129,16 @@ class RunSums:
         s = slice(start, stop)
         psi, psi_w = self._psi[s], self._psi_w[s]
         # the run's stage-2 rows: where the two ranges overlap
-        a2, b2 = max(self._s2.start, start), min(self._s2.stop, stop)
-        s2 = slice(a2, max(a2, b2))
-        i0, k = a2 - self._s2.start, s2.stop - s2.start
-        u2, z2 = self._u2[i0:i0 + k], self._z2[i0:i0 + k]
-        sums = sums_arrays(psi.T @ psi_w, psi_w.T @ self._y[s], _M_CELL_ARRAY, self._psi_w[s2], u2,
-                           z2, self._w[s2], self._wy[s2])  # fmt: skip
+        a2 = max(self._s2.start, start)
+        key = (a2, max(a2, min(self._s2.stop, stop)))
+        if key not in self._stage2:
+            s2 = slice(*key)
+            i0, k = a2 - self._s2.start, s2.stop - s2.start
+            u2, z2 = self._u2[i0:i0 + k], self._z2[i0:i0 + k]
+            self._stage2[key] = (Arrays(_M_CELL_ARRAY, self._psi_w[s2], u2, z2, self._w[s2],
+                                        self._wy[s2]), u2, z2)  # fmt: skip
+        stage2, u2, z2 = self._stage2[key]
+        sums = Arrays.joined(Arrays(psi.T @ psi_w, psi_w.T @ self._y[s]), stage2)
         i2 = min(max(self._i2 - start, 0), stop - start)
         return NormalSums._of(self.probe, self._coef, psi, i2, u2, z2, sums), \
             float(self._wy[s] @ self._y[s])

@@ -1,5 +1,7 @@
-"""The compiled coarse fit (kernels.coarse_fit) against the Python steps it replaces, and the normal
-sums of a run of rows (normal.RunSums) against those made from the run's own data."""
+"""The compiled paths that stand for several steps against the steps themselves: the coarse fit
+(kernels.coarse_fit) against the Python grid search, the exact solve (kernels.exact_step) against
+the linear step and face solver called in turn, and the normal sums of a run of rows
+(normal.RunSums) against those made from the run's own data."""
 
 from __future__ import annotations
 
@@ -80,6 +82,49 @@ def test_the_coarse_fit_leaves_what_it_cannot_solve_to_python() -> None:
     assert set(fits) == set(LAWS) and all(np.isfinite(f.chi2) for f in fits.values())
     good = _data(np.random.default_rng(2), probe, StrengthLaw.FRICTIONAL, 0.01)
     assert BetaProblem(good, probe, 9.81, 1600.0).coarse(LAWS, _GRID_ARRAYS) is None
+
+
+def test_the_exact_step_equals_the_linear_step_then_the_face_solver(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """BetaProblem.solve (exact, no covariance) with the one-call path and without it, over both
+    laws and the general one, rho0 free and given, the contact shift free and not, across beta: the
+    same fits to the last bit and the same faces remembered; many of them on a bound or the tie."""
+    from onboard.analysis import beta_problem
+
+    if not kernels.COMPILED:
+        pytest.skip("the package was built without the C kernels")
+    rng = np.random.default_rng(12)
+    laws = (*LAWS, StrengthLaw.COHESIVE_FRICTIONAL)
+    cases = []
+    for trial in range(30):
+        probe = Probe(float(rng.uniform(2, 20)), float(rng.uniform(0.03, 0.08)),
+                      float(rng.uniform(20, 45)), float(rng.uniform(0.2, 0.6)),
+                      float(rng.uniform(0.2, 0.45)), float(rng.uniform(0.3, 0.75)))
+        d = _data(rng, probe, LAWS[trial % 2], float(rng.choice([0.005, 0.05])))
+        cases.append((probe, d, None if trial % 3 else float(rng.uniform(1300, 1900))))
+
+    def run() -> tuple[list[tuple[float, float, np.ndarray, float]], list[object]]:
+        fits, faces = [], []
+        for probe, d, rho0 in cases:
+            prob = BetaProblem(d, probe, 9.81, rho0)
+            for beta in np.geomspace(0.004, 0.5, 9):
+                for shift in (False, True):
+                    nrm = prob.normal(float(beta), shift)
+                    for law in laws:
+                        f = prob.solve(float(beta), law, nrm)
+                        fits.append((f.beta, f.chi2, f.x, f.shift_m))
+            faces.append(dict(prob._faces))
+        return fits, faces
+
+    fast, fast_faces = run()
+    monkeypatch.setattr(beta_problem, "exact_step", lambda *a: None)
+    plain, plain_faces = run()
+    assert fast_faces == plain_faces
+    for (bf, cf, xf, sf), (bp, cp, xp, sp) in zip(fast, plain, strict=True):
+        assert (bf, cf, sf) == (bp, cp, sp)
+        np.testing.assert_array_equal(xf, xp)
+    held = sum(bool(f) for fc in fast_faces for f in fc.values())  # type: ignore[attr-defined]
+    assert held >= 30
 
 
 def test_a_run_of_rows_has_the_normal_sums_of_its_own_data() -> None:
