@@ -310,3 +310,15 @@ def test_a_layer_read_as_grains_is_not_a_confident_gravel() -> None:
     assert "fit_poor" in rep.flags and "low_confidence_class" in rep.flags
     assert rep.class_confidence <= 0.4
     assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.01)
+
+
+def test_a_pinned_run_left_a_code_under_the_rail_is_a_clip() -> None:
+    """A clay at 19.4 m/s pinned for 21 samples, the sample leaving the rail 3 codes under it: not
+    taken for a clip (its jump came a sample later), the contact was 0.31 ms late (tolerance 0.2)
+    and the speed 4.4 % low, flagged only as a misfit."""
+    rep, truth = _report("777011-088")
+    # measured: saturated, the contact 0.05 ms late, the speed -0.07 %, the depth -0.42 %
+    assert "saturated" in rep.flags
+    assert abs(rep.t_contact_s - truth["t_contact_s"]) <= 2e-4
+    assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.01)
+    assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.01)

@@ -108,6 +108,29 @@ def test_a_dip_just_under_the_rail_inside_a_pinned_run_is_the_runs() -> None:
     assert pinned_runs(dipped, None) != runs
 
 
+
+def test_a_run_left_by_a_sample_a_code_under_the_rail_is_pinned() -> None:
+    """Without the full scale: the sample that leaves the rail (or reaches it) may read a code or
+    two under it, and the jump follows one sample later (a fresh draw's 19.4 m/s drop, 32 samples
+    pinned: missed, its speed read 13.7 % low with no flag). A noisy smooth peak that touches its
+    top twice, with a near sample between them and its neighbours creeping, is still no clip."""
+    lsb = 0.06
+    t, true, raw = _peak(200.0)
+    raw = np.round(raw / lsb) * lsb
+    (i0, i1), = pinned_runs(raw, None)
+    for edge in (i0 - 1, i1):
+        off = raw.copy()
+        off[edge] = raw[i0] - 2 * lsb  # two codes under the rail, the jump one sample further
+        assert pinned_runs(off, None) == [(i0, i1)]
+    off[i0 - 1] = raw[i0] - 2 * lsb
+    assert pinned_runs(off, None) == [(i0, i1)]
+    # a smooth noisy peak: at its top twice, a sample 2 codes under between, then 3 and 5 under
+    top = 394.44
+    peak = np.array([-23, -13, -4, 0, -2, 0, -3, -5, -8, -16, -30], dtype=float) * lsb + top
+    smooth = np.concatenate((np.linspace(0.0, top - 40 * lsb, 50), peak,
+                             np.linspace(top - 40 * lsb, 0.0, 50)))
+    assert pinned_runs(smooth, None) == []
+
 @pytest.mark.parametrize("seed", [0, 1, 6, 7])
 def test_a_clipped_clay_on_the_2khz_logger_gives_no_confident_soil_at_a_bound(seed: int) -> None:
     """The logger on the demo's clay at 3 m/s (plateau 20 g on an 18 g channel, 23 of 54 samples

@@ -62,9 +62,9 @@ RAIL_CODES_SHARE = 2.0 / 32768.0
 def pinned_runs(raw: FloatArray, full_scale_mps2: float | None) -> list[tuple[int, int]]:
     """Runs of samples at the sensor's rail. With the full scale known (the wire's scale x 32767): at
     it, within two 16-bit codes (RAIL_CODES_SHARE). Without: three or more samples pinned at the
-    maximum and entered by a jump of several quantisation steps (a smooth peak sampled finely also
-    repeats its top value, but creeps up to it). A sample or two just under the rail between pinned
-    ones belong to the run (_near_rail_gaps)."""
+    maximum and entered and left by a jump of several quantisation steps, at most one sample off
+    the run (a smooth peak sampled finely also repeats its top value, but creeps up to it). A
+    sample or two just under the rail between pinned ones belong to the run (_near_rail_gaps)."""
     if raw.size < 5:
         return []
     if full_scale_mps2 is not None:
@@ -79,7 +79,14 @@ def pinned_runs(raw: FloatArray, full_scale_mps2: float | None) -> list[tuple[in
     lsb = float(np.min(steps[steps > 0])) if np.any(steps > 0) else 0.0
     out = []
     for i0, i1 in _runs(at | _near_rail_gaps(raw, at, hi), 3):
-        if i0 > 0 and i1 < raw.size and hi - raw[i0 - 1] > 4 * lsb and hi - raw[i1] > 4 * lsb:
+        # where three or more samples sit at the rail itself, the jump may be one sample off the
+        # run: the sample that leaves the rail (or reaches it) can read a code or two under it (a
+        # fresh draw's 32 samples pinned, the 33rd at two codes under, then 91 m/s^2 down); a
+        # noisy smooth peak touches its top once or twice, and its neighbours creep on
+        off = int(np.count_nonzero(at[i0:i1])) >= 3
+        a0 = i0 - 1 if off and i0 > 1 and hi - raw[i0 - 1] <= 4 * lsb else i0
+        b1 = i1 + 1 if off and i1 + 1 < raw.size and hi - raw[i1] <= 4 * lsb else i1
+        if a0 > 0 and b1 < raw.size and hi - raw[a0 - 1] > 4 * lsb and hi - raw[b1] > 4 * lsb:
             out.append((i0, i1))
     return out
 
