@@ -3,7 +3,7 @@
 PROBE.toml keys: mass_kg, diameter_m, cone_half_angle_deg, aftbody_length_m, friction_coefficient, k0;
 optional: friction_coefficient_uncertainty, k0_uncertainty, gain_uncertainty (relative 1 sd; defaults
 0.2, 0.2, 0.01); sensor_delay_s (the sensor chain's group delay, s, from its datasheet: the contact
-is then reported on the probe's clock; unstated, half a sample is assumed); for water drops
+is then reported on the probe's clock; unstated, 0.75 of a sample is assumed); for water drops
 volume_m3 (default: the solid cone and aftbody) and drag_coefficient (default 0.8).
 SOIL.toml keys: rho0_kgm3, beta (or rho_f_kgm3), sigma_c_pa, phi_deg.
 Every value must lie within its physical bounds (onboard.bounds).

@@ -15,6 +15,7 @@ import pytest
 from committed_set import load_drop, main_ids
 
 from onboard.analysis.pipeline import analyze_trace
+from onboard.analysis.reporting import ASSUMED_DELAY_SAMPLES
 from onboard.analysis.uncertainty import ConstantsUncertainty
 from onboard.configfiles import load_probe_file
 from onboard.errors import ConfigError
@@ -30,7 +31,7 @@ def _group_delay_s(sensor: dict[str, float]) -> float:
 
 def test_a_stated_delay_puts_the_contact_on_the_probes_clock() -> None:
     """Measured on the first 40 main drops, the contact's error in samples, median |e| / largest:
-    the true delay stated 0.09 / 0.74; unstated (half a sample assumed) 0.14 / 0.73; a delay of 0
+    the true delay stated 0.09 / 0.74; unstated (0.75 of a sample assumed) 0.15 / 0.49; a delay of 0
     stated (a sensor with no filter: the sensor's clock) 0.63 / 1.23, the filter's own delay. The
     intervals hold every truth, stated or not."""
     unknown, stated, zero = [], [], []
@@ -64,7 +65,8 @@ def test_the_stated_delay_moves_only_the_contact() -> None:
 
     zero, told, plain = report(0.0), report(1e-4), report(None)
     assert told.t_contact_s == pytest.approx(zero.t_contact_s - 1e-4, abs=1e-12)
-    assert plain.t_contact_s == pytest.approx(zero.t_contact_s - 0.5 * dt, abs=1e-12)
+    assert plain.t_contact_s == pytest.approx(zero.t_contact_s - ASSUMED_DELAY_SAMPLES * dt,
+                                              abs=1e-12)
     for r in (told, plain):
         assert (r.impact_velocity_mps, r.penetration_depth_m, r.rho_f_kgm3, r.duration_s) == \
             (zero.impact_velocity_mps, zero.penetration_depth_m, zero.rho_f_kgm3, zero.duration_s)

@@ -83,8 +83,8 @@ def analyze_impact_stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[Impac
     properties, no intervals); then the full one (the final inversion, its intervals, layers; its
     class may differ). An impact that cannot be analysed gives its one (final) analysis at once.
     Every report's contact is on the probe's clock (:func:`on_motion_clock`: the sensor's delay
-    taken off where the probe file states it; where not, half a sample taken off and the interval
-    reaching a sample earlier)."""
+    taken off where the probe file states it; where not, the accepted filters' median delay
+    taken off, reporting.ASSUMED_DELAY_SAMPLES, and the interval reaching a sample earlier)."""
     delay = cfg.uncertainty.sensor_delay_s
     # too few samples for a sample interval: no allowance
     dt = sample_interval_s(impact.t_s) if impact.t_s.size > 2 else 0.0

@@ -83,10 +83,12 @@ def without_soil(report: SoilReport) -> SoilReport:
 #: clock is late by as much, so its interval reaches that much earlier ...
 FILTER_DELAY_SAMPLES = 1.0
 #: ... and the contact itself is taken this many samples earlier: every sampled accelerometer has
-#: some such filter, and half a sample is under the least of those delays. Over the eleven main
-#: sets (1320 drops) the contacts out of tolerance went 13 -> 9 (perturbed 27 -> 19), as many as
-#: with each drop's true delay stated; 0 would assume a sensor with no filter at all.
-ASSUMED_DELAY_SAMPLES = 0.5
+#: some such filter, and the accepted ones' median delay is 0.73 samples (order 1, fc 0.225 of the
+#: rate: 0.71; order 2, fc 0.3: 0.75). Half a sample (the seventh stop's choice, under the least
+#: of them) left the contacts late by a quarter sample at the median over twelve fresh draws
+#: (2880 drops); taking 0.75 off, those out of tolerance went 7 -> 5 of 1440 perturbed (main:
+#: 2 either way). 0 would assume a sensor with no filter at all.
+ASSUMED_DELAY_SAMPLES = 0.75
 
 
 def on_motion_clock(report: SoilReport, delay_s: float | None, dt_s: float) -> SoilReport:
