@@ -124,10 +124,7 @@ class BetaProblem:
         return self._sums
 
     def _dvdt(self) -> FloatArray:
-        """The probe's dv/dt for the added-mass term: g - a_tilde, less the water's share."""
-        fluid = self.data.fluid_mps2
-        out: FloatArray = self.g - self._a_tilde if fluid is None else self.g - self._a_tilde - fluid
-        return out
+        return added_mass_dvdt(self.g, self._a_tilde, self.data.fluid_mps2)
 
     @property
     def a_tilde(self) -> FloatArray:
@@ -280,6 +277,13 @@ def _coarse_packed(laws: tuple[StrengthLaw, ...], rho_w: float) -> CoarseLayouts
         idx, lo, hi = _layout_of(law, False, None, rho_w)
         rows.append((np.array(idx, dtype=np.int64), lo, hi, idx.index(2) if 2 in idx else -1))
     return coarse_layouts(rows)
+
+
+def added_mass_dvdt(g: float, a_tilde_mps2: FloatArray, fluid_mps2: FloatArray | None
+                    ) -> FloatArray:
+    """The probe's dv/dt for the added-mass term (m/s^2): g - a_tilde, less the water's share."""
+    out: FloatArray = g - a_tilde_mps2 if fluid_mps2 is None else g - a_tilde_mps2 - fluid_mps2
+    return out
 
 
 def rho_f_bounds(rho_w: float, law: StrengthLaw | None = None) -> tuple[float, float]:

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.analysis.beta_problem import BetaFit, BetaProblem
+from onboard.analysis.beta_problem import BetaFit, BetaProblem, added_mass_dvdt
 from onboard.analysis.classify import softest_clay_pa
 from onboard.analysis.fitdata import FitData
 from onboard.analysis.inversion import (
@@ -312,11 +312,10 @@ class _Scan:
         if not keep[start:start + k].all():
             return None
         if self._runs is None:
-            d = self.data
-            dvdt = self.g - d.a_smooth_mps2 if d.fluid_mps2 is None else \
-                self.g - d.a_smooth_mps2 - d.fluid_mps2
-            self._runs = RunSums(d.depth_m, d.v_mps, dvdt, d.weight, d.accel_mps2, self.probe,
-                                 self.g)
+            d = self.data  # the added-mass term as a fresh BetaProblem of the layer takes it
+            self._runs = RunSums(d.depth_m, d.v_mps,
+                                 added_mass_dvdt(self.g, d.a_smooth_mps2, d.fluid_mps2), d.weight,
+                                 d.accel_mps2, self.probe, self.g)
         return self._runs.run(start, start + k)[0]
 
     def best(self) -> tuple[float, float, _Side, _Side] | None:
