@@ -322,3 +322,21 @@ def test_a_pinned_run_left_a_code_under_the_rail_is_a_clip() -> None:
     assert abs(rep.t_contact_s - truth["t_contact_s"]) <= 2e-4
     assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.01)
     assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.01)
+
+
+def test_a_failed_soil_fit_in_air_keeps_the_kinematics_intervals() -> None:
+    """A gravel on Mars read with the perturbed probe file (its stated 20/20/1 %): the final fit
+    ran to beta's bound (rho_f 532, fit_poor). The contact, speed and depth do not rest on it, but
+    in air they had lost their intervals (only water kept them)."""
+    truth = json.loads((CASES / "777014-105.json").read_text())
+    t, a = read_trace_csv(CASES / "777014-105_perturbed.csv")
+    probe, unc = load_probe_file(CASES / "777014-105_probe_perturbed.toml")
+    (res,) = analyze_trace(t, a, AnalysisConfig(probe, truth["gravity_mps2"], resimulate=False,
+                                                uncertainty=unc))
+    rep = res.report
+    assert "fit_poor" in rep.flags
+    # measured: v +0.59 % in [-1.2, +2.3] %, z +1.13 % in [-2.0, +4.3] %, the contact 0.04 ms late
+    for name, true in (("impact_velocity_mps", truth["v0_mps"]), ("penetration_depth_m",
+                       truth["depth_m"]), ("t_contact_s", truth["t_contact_s"])):
+        lo, hi = rep.intervals[name]
+        assert lo <= true <= hi, name

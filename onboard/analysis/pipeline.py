@@ -209,7 +209,10 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
     if fit.success:
         report = with_constants(report, impact, m, fit, data, cfg, clip.velocity_sd_mps,
                                 clip_time(clip, impact.t_s, m))
-    elif cfg.medium.water:  # the mudline, speed and depth keep their uncertainty without a soil fit
+    else:
+        # the contact, speed and depth do not rest on the soil fit: they keep their uncertainty
+        # without one (in air as under water: a Mars gravel of a fresh draw, its fit at beta's
+        # bound, had none)
         report = with_kinematics(report, impact, m, cfg, clip.velocity_sd_mps)
     report = phi_in_range(report, cfg.phi_range_deg, cfg.uncertainty.k0_rel)
     if layered is not None:
