@@ -1,5 +1,5 @@
 """The compiled paths that stand for several steps against the steps themselves: the coarse fit
-(kernels.coarse_fit) against the Python grid search, the exact solve (kernels.exact_step) against
+(kernel_steps.coarse_fit) against the Python grid search, the exact solve (kernel_steps.exact_step) against
 the linear step and face solver called in turn, and the normal sums of a run of rows
 (normal.RunSums) against those made from the run's own data."""
 

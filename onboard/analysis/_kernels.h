@@ -1,4 +1,5 @@
-/* Declarations shared by the kernels' C sources (_kernels.c, _coarse.c, _step.c); see kernels.py. */
+/* Declarations shared by the kernels' C sources (_kernels.c, _faces.c, _onset.c, _step.c,
+ * _coarse.c); see kernels.py. */
 #ifndef SOILPROBE_KERNELS_H
 #define SOILPROBE_KERNELS_H
 #include <stdint.h>

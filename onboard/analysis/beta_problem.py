@@ -18,16 +18,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from onboard.analysis.fitdata import FitData
-from onboard.analysis.kernels import (
-    INSIDE,
-    NOT_DEFINITE,
+from onboard.analysis.kernel_steps import (
     OFF_FACES,
     ON_A_FACE,
-    PROJECTED,
-    Arrays,
     CoarseLayouts,
     coarse_layouts,
     exact_step,
+)
+from onboard.analysis.kernels import (
+    INSIDE,
+    NOT_DEFINITE,
+    PROJECTED,
+    Arrays,
     layout_arrays,
     linear_step,
 )
@@ -271,7 +273,7 @@ def _layout_of(law: StrengthLaw, shift: bool, rho0: float | None, rho_w: float
 
 @functools.lru_cache(maxsize=16)
 def _coarse_packed(laws: tuple[StrengthLaw, ...], rho_w: float) -> CoarseLayouts:
-    """The laws' layouts (rho0 free, no shift) as kernels.coarse_fit takes them, made once."""
+    """The laws' layouts (rho0 free, no shift) as kernel_steps.coarse_fit takes them, made once."""
     rows = []
     for law in laws:
         idx, lo, hi = _layout_of(law, False, None, rho_w)

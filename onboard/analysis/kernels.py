@@ -13,12 +13,19 @@ from __future__ import annotations
 
 import ctypes
 import logging
-import math
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+
+# the linear step's record and status values are the kernels' as well (re-exported)
+from onboard.analysis.linear_numpy import BOUND_MET as BOUND_MET
+from onboard.analysis.linear_numpy import INSIDE as INSIDE
+from onboard.analysis.linear_numpy import NOT_DEFINITE as NOT_DEFINITE
+from onboard.analysis.linear_numpy import PROJECTED as PROJECTED
+from onboard.analysis.linear_numpy import LinearStep as LinearStep
+from onboard.analysis.linear_numpy import linear_step_python
 
 log = logging.getLogger(__name__)
 
@@ -28,8 +35,6 @@ IntArray = NDArray[np.int64]
 ROWS = 23  # columns of Psi
 _VERSION = 8  # soilprobe_kernels_version() of the C source this module expects
 
-#: LinearStep.status values
-INSIDE, PROJECTED, BOUND_MET, NOT_DEFINITE = 1, 2, 0, -1
 
 _P, _I = ctypes.c_void_p, ctypes.c_int64
 _D = ctypes.c_double
@@ -86,6 +91,17 @@ def _addr(a: NDArray[np.generic]) -> int:
         return ctypes.addressof(ctypes.c_char.from_buffer(a))  # type: ignore[arg-type]
     except (TypeError, ValueError):
         return int(a.ctypes.data)
+
+
+def library() -> ctypes.CDLL | None:
+    """The loaded C kernels (None where the package was built without them), for the modules that
+    call their whole steps (kernel_steps)."""
+    return _LIB
+
+
+def address(a: NDArray[np.generic]) -> int:
+    """The address of a C-contiguous array's first element (what the kernels take)."""
+    return _addr(a)
 
 
 class Arrays:
@@ -234,21 +250,6 @@ def model_accel(psi: Arrays, i2: int, cells: IntArray, coef: FloatArray, x: Floa
     return out
 
 
-class LinearStep(NamedTuple):
-    """What :func:`linear_step` found: ``status`` INSIDE (the unconstrained minimum is feasible:
-    ``x4``, ``chi2`` and, if asked, ``cov`` hold it), PROJECTED (not exact: the minimum moved onto
-    the bounds, an upper bound of chi2), BOUND_MET (the face solver must decide, on ``g``, ``h``,
-    ``yy``) or NOT_DEFINITE (the unshifted system is singular)."""
-
-    status: int
-    g: FloatArray  # the cut system (unknowns x unknowns) ...
-    h: FloatArray
-    yy: float  # ... and its constant (rho_f's share taken out where rho0 is given)
-    x4: FloatArray  # rho_f, sigma_c, X, shift
-    chi2: float
-    cov: FloatArray  # of (rho_f, sigma_c, X) per unit noise variance, 3 x 3
-
-
 def layout_arrays(idx4: IntArray, lo: FloatArray, hi: FloatArray) -> Arrays:
     """A layout's inputs of :func:`linear_step`: the unknowns (indices into rho_f, sigma_c,
     X = rho0 tan phi, the shift) and their bounds."""
@@ -281,152 +282,8 @@ def linear_step(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, layout:
         k = n * n + n
         return LinearStep(int(status), buf[:n * n].reshape(n, n), buf[n * n:k], float(buf[k + 13]),
                           buf[k:k + 4], float(buf[k + 14]), buf[k + 4:k + 13].reshape(3, 3))
-    return _linear_step_numpy(np.ascontiguousarray(g6), np.ascontiguousarray(h6), yy, rho_f, idx4,
-                              n0, lo, hi, tie_j, ratio, offset, exact, want_cov)
-
-
-class ExactStep(NamedTuple):
-    """What :func:`exact_step` found: ``status`` INSIDE, ON_A_FACE (``face`` holds it),
-    OFF_FACES (the face solver's minimum is unconstrained after all, or on no face), or, where the
-    caller decides, BOUND_MET (a singular face) or NOT_DEFINITE, with ``g``, ``h``, ``yy`` the
-    cut system as :func:`linear_step` gives it."""
-
-    status: int
-    g: FloatArray
-    h: FloatArray
-    yy: float
-    x4: FloatArray
-    chi2: float
-    face: tuple[tuple[int, ...], bool] | None
-
-
-ON_A_FACE, OFF_FACES = 3, 4  # ExactStep.status values beyond linear_step's
-
-
-def exact_step(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, layout: Arrays, n0: int,
-               tie_j: int, ratio: float, offset: float,
-               hint: tuple[tuple[int, ...], bool] | None, g6_addr: int = 0) -> ExactStep | None:
-    """:func:`linear_step` (exact, no covariance) and, where it meets a bound, the face solver of
-    :func:`bounded_solve` on its cut system (``hint`` tried first), in one compiled call; None
-    without the compiled kernels."""
-    if _LIB is None:
-        return None
-    idx4 = layout.arrays[0]
-    n = idx4.size
-    buf = np.empty(n * n + n + 4 + 9 + 2)  # g, h, x4, cov, (yy, chi2)
-    ints = np.full(2 * (n + 1), -1, dtype=np.int64)  # the hint, then the face found
-    if hint is not None:
-        ints[:n] = hint[0]
-        ints[n] = int(hint[1])
-    b, i = _addr(buf), _addr(ints)
-    ga, ha = (g6_addr, g6_addr + 8 * 36) if g6_addr else (_addr(g6), _addr(h6))
-    status = int(_LIB.exact_step(ga, ha, yy, rho_f, layout.addrs[0], n, n0, layout.addrs[1],
-                                 layout.addrs[2], tie_j, ratio, offset, i, b, b + 8 * n * n,
-                                 b + 8 * (n * n + n), b + 8 * (n * n + n + 4),
-                                 b + 8 * (n * n + n + 13), i + 8 * (n + 1)))  # fmt: skip
-    k = n * n + n
-    face = None
-    if status == ON_A_FACE:
-        got = ints[n + 1:].tolist()
-        face = (tuple(got[:n]), bool(got[n] == 1))
-    return ExactStep(status, buf[:n * n].reshape(n, n), buf[n * n:k], float(buf[k + 13]),
-                     buf[k:k + 4], float(buf[k + 14]), face)
-
-
-def _linear_step_numpy(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, idx4: IntArray,
-                       n0: int, lo: FloatArray, hi: FloatArray, tie_j: int, ratio: float,
-                       offset: float, exact: bool, want_cov: bool) -> LinearStep:
-    """:func:`linear_step` without the C kernels, in plain Python floats (at 1-4 unknowns numpy's
-    per-call cost would be most of the time)."""
-    gl: list[list[float]] = g6.tolist()
-    hl: list[float] = h6.tolist()
-    if rho_f != 0.0:
-        yy = yy - 2.0 * rho_f * hl[0] + rho_f * rho_f * gl[0][0]
-        hl = [hl[r] - rho_f * gl[r][0] for r in range(6)]
-    idx = idx4.tolist()
-    n = len(idx)
-    g = [[gl[r][c] for c in idx[:n0]] + [0.0] * (n - n0) for r in idx[:n0]]
-    h = [hl[r] for r in idx[:n0]] + [0.0] * (n - n0)
-    x4 = [rho_f, 0.0, 0.0, 0.0]
-    nan_cov = np.full((3, 3), np.nan)
-
-    def result(status: int, chi2: float, cov: FloatArray = nan_cov) -> LinearStep:
-        gg = np.array(g) if g else np.zeros((0, 0))
-        return LinearStep(status, gg.reshape(n, n), np.array(h), yy, np.array(x4), chi2, cov)
-
-    if n > n0:
-        low0 = _cholesky([row[:n0] for row in g])
-        if low0 is None:
-            g.append([0.0] * n)
-            return result(NOT_DEFINITE, math.nan)
-        xs = _back(low0, h[:n0])
-        x0 = [rho_f, 0.0, 0.0]
-        for a, r in enumerate(idx[:n0]):
-            x0[r] = xs[a]
-        gu = [sum(gl[r][3 + c] * x0[c] for c in range(3)) for r in idx[:n0]]
-        guu = sum(x0[c] * gl[3 + c][3 + d] * x0[d] for c in range(3) for d in range(3))
-        for a in range(n0):
-            g[a][n0] = -gu[a]
-        g.append([-v for v in gu] + [guu])
-        h[n0] = -sum(hl[3 + c] * x0[c] for c in range(3))
-    low = _cholesky(g)
-    if low is None:
-        return result(BOUND_MET, math.nan)
-    xu = _back(low, h)
-    lol, hil = lo.tolist(), hi.tolist()
-    inside = all(lol[a] <= xu[a] <= hil[a] for a in range(n)) and not (
-        tie_j >= 0 and xu[tie_j] > ratio * xu[0] + offset)
-    if inside:
-        for a, r in enumerate(idx):
-            x4[r] = xu[a]
-        cov = nan_cov
-        if want_cov:
-            cov = np.zeros((3, 3))
-            for b in range(n):
-                col = _back(low, [1.0 if a == b else 0.0 for a in range(n)])
-                for a in range(n):
-                    if idx[a] < 3 and idx[b] < 3:
-                        cov[idx[a], idx[b]] = col[a]
-        return result(INSIDE, yy - sum(xu[a] * h[a] for a in range(n)), cov)
-    if exact:
-        return result(BOUND_MET, math.nan)
-    xc = [min(max(xu[a], lol[a]), hil[a]) for a in range(n)]
-    if tie_j >= 0:
-        xc[tie_j] = min(xc[tie_j], ratio * xc[0] + offset)
-    for a, r in enumerate(idx):
-        x4[r] = xc[a]
-    chi2 = yy - 2.0 * sum(xc[a] * h[a] for a in range(n)) + sum(
-        xc[a] * g[a][b] * xc[b] for a in range(n) for b in range(n))
-    return result(PROJECTED, chi2)
-
-
-def _cholesky(a: list[list[float]]) -> list[list[float]] | None:
-    """The lower Cholesky factor of a small symmetric a, None if it is not positive definite (the
-    C kernel's test)."""
-    n = len(a)
-    low = [[0.0] * n for _ in range(n)]
-    for i in range(n):
-        for j in range(i + 1):
-            acc = a[i][j] - sum(low[i][k] * low[j][k] for k in range(j))
-            if i == j:
-                if not acc > 1e-14 * abs(a[i][i]):
-                    return None
-                low[i][i] = math.sqrt(acc)
-            else:
-                low[i][j] = acc / low[j][j]
-    return low
-
-
-def _back(low: list[list[float]], b: list[float]) -> list[float]:
-    """x from low low^T x = b."""
-    n = len(b)
-    y = [0.0] * n
-    for i in range(n):
-        y[i] = (b[i] - sum(low[i][k] * y[k] for k in range(i))) / low[i][i]
-    x = [0.0] * n
-    for i in range(n - 1, -1, -1):
-        x[i] = (y[i] - sum(low[k][i] * x[k] for k in range(i + 1, n))) / low[i][i]
-    return x
+    return linear_step_python(np.ascontiguousarray(g6), np.ascontiguousarray(h6), yy, rho_f,
+                              idx4, n0, lo, hi, tie_j, ratio, offset, exact, want_cov)
 
 
 def onset_costs(tt: Arrays, scale: float, tcs: FloatArray, free_fit: bool) -> FloatArray | None:
@@ -500,43 +357,3 @@ def coefficients(probe: Arrays, beta: float) -> FloatArray | None:
     out = np.empty(40)
     _LIB.coefficients(probe.addrs[0], beta, _addr(out))
     return out
-
-
-class CoarseLayouts(NamedTuple):
-    """Strength laws' layouts packed for :func:`coarse_fit`: per law (at most 2) its unknowns
-    (4 slots), how many, their bounds and the tie's unknown (-1: none)."""
-
-    arrays: Arrays  # idx (laws x 4), nidx, lo (laws x 4), hi (laws x 4), tj
-    n_laws: int
-
-
-def coarse_layouts(layouts: list[tuple[IntArray, FloatArray, FloatArray, int]]) -> CoarseLayouts:
-    """Pack (unknowns, lo, hi, tie's unknown) per law for :func:`coarse_fit`."""
-    k = len(layouts)
-    idx = np.zeros((k, 4), dtype=np.int64)
-    lo, hi = np.zeros((k, 4)), np.zeros((k, 4))
-    for i, (ix, lw, hg, _) in enumerate(layouts):
-        idx[i, :ix.size], lo[i, :ix.size], hi[i, :ix.size] = ix, lw, hg
-    nidx = np.array([ix.size for ix, *_ in layouts], dtype=np.int64)
-    tj = np.array([t for *_, t in layouts], dtype=np.int64)
-    return CoarseLayouts(Arrays(idx, nidx, lo, hi, tj), k)
-
-
-def coarse_fit(sums: Arrays, probe: Arrays, yy: float, grid: Arrays, layouts: CoarseLayouts,
-               tan_max: float, offset: float) -> tuple[FloatArray, int] | None:
-    """Each law's coarse fit (rho0 free, no shift) in one compiled call: the bounded solve at every
-    beta of ``grid`` (Arrays of the betas), then at the vertex of the parabola (in log beta) through
-    the best grid point and its neighbours where that is better; the tie is X <= ``tan_max``
-    (1 - beta) rho_f + ``offset``. Returns the rows (beta, chi2, rho_f, sigma_c, X) per law and the
-    normal equations made, or None without the compiled kernels or where a solve needs the Python
-    path (a system that is not positive definite, a singular face)."""
-    if _LIB is None or layouts.n_laws > 2 or grid.arrays[0].size > 16:
-        return None
-    a, la = sums.addrs, layouts.arrays.addrs
-    out = np.empty((layouts.n_laws, 5))
-    evals = np.zeros(1, dtype=np.int64)
-    ok = _LIB.coarse_fit(probe.addrs[0], a[0], a[1], a[2], sums.arrays[2].shape[0], a[3], a[4],
-                         a[5], a[6], a[7], sums.arrays[4].size, yy, grid.addrs[0],
-                         grid.arrays[0].size, layouts.n_laws, la[0], la[1], la[2], la[3], la[4],
-                         tan_max, offset, _addr(out), _addr(evals))  # fmt: skip
-    return (out, int(evals[0])) if ok else None

@@ -23,10 +23,9 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from onboard.analysis.kernel_steps import CoarseLayouts, coarse_fit
 from onboard.analysis.kernels import (
     Arrays,
-    CoarseLayouts,
-    coarse_fit,
     model_accel,
     normal_beta,
     normal_step,
@@ -93,7 +92,7 @@ class NormalSums:
 
     def coarse(self, yy: float, grid: Arrays, layouts: CoarseLayouts, tan_max: float,
                offset: float) -> tuple[FloatArray, int] | None:
-        """kernels.coarse_fit on these sums (``yy`` = y.W.y): per law (beta, chi2, rho_f,
+        """kernel_steps.coarse_fit on these sums (``yy`` = y.W.y): per law (beta, chi2, rho_f,
         sigma_c, X) and the normal equations made, or None (the Python path decides)."""
         return coarse_fit(self._sums, self._coef.compiled_in, yy, grid, layouts, tan_max, offset)
 

@@ -1,0 +1,107 @@
+"""Whole steps of the inversion in one compiled call each (pure): the exact solve at a trial beta
+where it meets a bound (``_step.c``), and a coarse fit of both strength laws over the bracketing
+grid of beta (``_coarse.c``). Each takes the steps the Python path takes, in its order and
+arithmetic, and returns None where the kernels are not built or leave a step to that path;
+tests/test_kernel_paths.py holds them equal to it."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from onboard.analysis.kernels import Arrays, address, library
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+class ExactStep(NamedTuple):
+    """What :func:`exact_step` found: ``status`` INSIDE, ON_A_FACE (``face`` holds it),
+    OFF_FACES (the face solver's minimum is unconstrained after all, or on no face), or, where the
+    caller decides, BOUND_MET (a singular face) or NOT_DEFINITE, with ``g``, ``h``, ``yy`` the
+    cut system as :func:`linear_step` gives it."""
+
+    status: int
+    g: FloatArray
+    h: FloatArray
+    yy: float
+    x4: FloatArray
+    chi2: float
+    face: tuple[tuple[int, ...], bool] | None
+
+
+ON_A_FACE, OFF_FACES = 3, 4  # ExactStep.status values beyond linear_step's
+
+
+def exact_step(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, layout: Arrays, n0: int,
+               tie_j: int, ratio: float, offset: float,
+               hint: tuple[tuple[int, ...], bool] | None, g6_addr: int = 0) -> ExactStep | None:
+    """:func:`linear_step` (exact, no covariance) and, where it meets a bound, the face solver of
+    :func:`bounded_solve` on its cut system (``hint`` tried first), in one compiled call; None
+    without the compiled kernels."""
+    lib = library()
+    if lib is None:
+        return None
+    idx4 = layout.arrays[0]
+    n = idx4.size
+    buf = np.empty(n * n + n + 4 + 9 + 2)  # g, h, x4, cov, (yy, chi2)
+    ints = np.full(2 * (n + 1), -1, dtype=np.int64)  # the hint, then the face found
+    if hint is not None:
+        ints[:n] = hint[0]
+        ints[n] = int(hint[1])
+    b, i = address(buf), address(ints)
+    ga, ha = (g6_addr, g6_addr + 8 * 36) if g6_addr else (address(g6), address(h6))
+    status = int(lib.exact_step(ga, ha, yy, rho_f, layout.addrs[0], n, n0, layout.addrs[1],
+                                 layout.addrs[2], tie_j, ratio, offset, i, b, b + 8 * n * n,
+                                 b + 8 * (n * n + n), b + 8 * (n * n + n + 4),
+                                 b + 8 * (n * n + n + 13), i + 8 * (n + 1)))  # fmt: skip
+    k = n * n + n
+    face = None
+    if status == ON_A_FACE:
+        got = ints[n + 1:].tolist()
+        face = (tuple(got[:n]), bool(got[n] == 1))
+    return ExactStep(status, buf[:n * n].reshape(n, n), buf[n * n:k], float(buf[k + 13]),
+                     buf[k:k + 4], float(buf[k + 14]), face)
+
+
+class CoarseLayouts(NamedTuple):
+    """Strength laws' layouts packed for :func:`coarse_fit`: per law (at most 2) its unknowns
+    (4 slots), how many, their bounds and the tie's unknown (-1: none)."""
+
+    arrays: Arrays  # idx (laws x 4), nidx, lo (laws x 4), hi (laws x 4), tj
+    n_laws: int
+
+
+def coarse_layouts(layouts: list[tuple[IntArray, FloatArray, FloatArray, int]]) -> CoarseLayouts:
+    """Pack (unknowns, lo, hi, tie's unknown) per law for :func:`coarse_fit`."""
+    k = len(layouts)
+    idx = np.zeros((k, 4), dtype=np.int64)
+    lo, hi = np.zeros((k, 4)), np.zeros((k, 4))
+    for i, (ix, lw, hg, _) in enumerate(layouts):
+        idx[i, :ix.size], lo[i, :ix.size], hi[i, :ix.size] = ix, lw, hg
+    nidx = np.array([ix.size for ix, *_ in layouts], dtype=np.int64)
+    tj = np.array([t for *_, t in layouts], dtype=np.int64)
+    return CoarseLayouts(Arrays(idx, nidx, lo, hi, tj), k)
+
+
+def coarse_fit(sums: Arrays, probe: Arrays, yy: float, grid: Arrays, layouts: CoarseLayouts,
+               tan_max: float, offset: float) -> tuple[FloatArray, int] | None:
+    """Each law's coarse fit (rho0 free, no shift) in one compiled call: the bounded solve at every
+    beta of ``grid`` (Arrays of the betas), then at the vertex of the parabola (in log beta) through
+    the best grid point and its neighbours where that is better; the tie is X <= ``tan_max``
+    (1 - beta) rho_f + ``offset``. Returns the rows (beta, chi2, rho_f, sigma_c, X) per law and the
+    normal equations made, or None without the compiled kernels or where a solve needs the Python
+    path (a system that is not positive definite, a singular face)."""
+    lib = library()
+    if lib is None or layouts.n_laws > 2 or grid.arrays[0].size > 16:
+        return None
+    a, la = sums.addrs, layouts.arrays.addrs
+    out = np.empty((layouts.n_laws, 5))
+    evals = np.zeros(1, dtype=np.int64)
+    ok = lib.coarse_fit(probe.addrs[0], a[0], a[1], a[2], sums.arrays[2].shape[0], a[3], a[4],
+                         a[5], a[6], a[7], sums.arrays[4].size, yy, grid.addrs[0],
+                         grid.arrays[0].size, layouts.n_laws, la[0], la[1], la[2], la[3], la[4],
+                         tan_max, offset, address(out), address(evals))  # fmt: skip
+    return (out, int(evals[0])) if ok else None
