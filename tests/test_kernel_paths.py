@@ -11,7 +11,7 @@ import pytest
 from onboard.analysis import kernels
 from onboard.analysis.beta_problem import BetaProblem, StrengthLaw
 from onboard.analysis.fitdata import FitData
-from onboard.analysis.inversion import _GRID_ARRAYS, _coarse_python, coarse_best
+from onboard.analysis.inversion import COARSE_GRID, _coarse_python, coarse_best
 from onboard.analysis.normal import NormalSums, RunSums
 from onboard.physics import Probe
 from onboard.physics.geometry import Constants
@@ -54,7 +54,7 @@ def test_the_compiled_coarse_fit_equals_the_python_steps() -> None:
         d = _data(rng, probe, law, float(rng.choice([0.002, 0.02, 0.2])))
         rho_w = 1025.0 if trial % 5 == 0 else 0.0
         compiled = BetaProblem(d, probe, 9.81, None, rho_w)
-        got = compiled.coarse(LAWS, _GRID_ARRAYS)
+        got = compiled.coarse(LAWS, COARSE_GRID)
         assert got is not None
         plain = BetaProblem(d, probe, 9.81, None, rho_w)
         want = _coarse_python(plain, LAWS)
@@ -77,11 +77,11 @@ def test_the_coarse_fit_leaves_what_it_cannot_solve_to_python() -> None:
     z = np.full(n, 0.2)
     d = FitData(np.arange(n) * 1e-4, z, np.full(n, 3.0), np.full(n, 100.0), np.ones(n),
                 np.full(n, 100.0))
-    assert BetaProblem(d, probe, 9.81, None).coarse(LAWS, _GRID_ARRAYS) is None
+    assert BetaProblem(d, probe, 9.81, None).coarse(LAWS, COARSE_GRID) is None
     fits = coarse_best(BetaProblem(d, probe, 9.81, None), LAWS)  # the Python steps decide
     assert set(fits) == set(LAWS) and all(np.isfinite(f.chi2) for f in fits.values())
     good = _data(np.random.default_rng(2), probe, StrengthLaw.FRICTIONAL, 0.01)
-    assert BetaProblem(good, probe, 9.81, 1600.0).coarse(LAWS, _GRID_ARRAYS) is None
+    assert BetaProblem(good, probe, 9.81, 1600.0).coarse(LAWS, COARSE_GRID) is None
 
 
 def test_the_exact_step_equals_the_linear_step_then_the_face_solver(
@@ -153,3 +153,48 @@ def test_a_run_of_rows_has_the_normal_sums_of_its_own_data() -> None:
     for a, b in ((5, 5), (-1, 10), (0, n + 1)):
         with pytest.raises(ValueError, match="not a run"):
             runs.run(a, b)
+
+
+def test_the_layers_coarse_fits_in_one_call_equal_each_layers_own() -> None:
+    """beta_problem.coarse_layers (the two-layer scan's layers, every head and tail of the rows in
+    one compiled call, from running sums) against each layer's own coarse fit and law
+    (layers._best_law on the layer's data): the same law and chi2 to 1e-9 (the running sums add
+    in another order than the product over the layer's rows), and almost always the same beta."""
+    from onboard.analysis import layers
+    from onboard.analysis.beta_problem import coarse_layers
+    from onboard.analysis.classify import softest_clay_pa
+    from onboard.physics.medium import AIR
+
+    if not kernels.COMPILED:
+        pytest.skip("the package was built without the C kernels")
+    rng = np.random.default_rng(44)
+    compared = same_beta = 0
+    for trial in range(12):
+        probe = Probe(float(rng.uniform(2, 20)), float(rng.uniform(0.03, 0.08)),
+                      float(rng.uniform(20, 45)), float(rng.uniform(0.2, 0.6)),
+                      float(rng.uniform(0.2, 0.45)), float(rng.uniform(0.3, 0.75)))
+        d = _data(rng, probe, LAWS[trial % 2], 0.02)
+        n = d.t_s.size
+        runs = RunSums(d.depth_m, d.v_mps, 9.81 - d.a_smooth_mps2, d.weight, d.accel_mps2, probe,
+                       9.81)
+        cuts = rng.integers(16, n - 16, 5)
+        starts = np.array([0] * 5 + list(cuts), dtype=np.int64)
+        stops = np.array(list(cuts) + [n] * 5, dtype=np.int64)
+        got = coarse_layers(runs, starts, stops, COARSE_GRID, 0.0, softest_clay_pa(AIR))
+        assert got is not None
+        rows, ok = got
+        for r, (a, b) in enumerate(zip(starts, stops, strict=True)):
+            keep = np.zeros(n, dtype=bool)
+            keep[a:b] = True
+            own = layers._best_law(layers._subset(d, keep), probe, 9.81, AIR)
+            assert ok[r] == 1 and own is not None
+            side = layers._side_of(got, r)
+            assert side is not None and side.law is own.law
+            assert side.chi2 == pytest.approx(own.chi2, rel=1e-9)
+            same_beta += side.fit.beta == pytest.approx(own.fit.beta, rel=1e-9)
+            compared += 1
+    assert compared == 120
+    # where the profile is flat to the last digits (a fit held on its bounds, beta no longer
+    # felt) the grid's best point and the parabola's tie, and rounding picks either: measured
+    # 117 of 120 the same beta, the other 3 at a chi2 equal to 1e-12
+    assert same_beta >= 114

@@ -107,3 +107,63 @@ int coarse_fit(const double *pr, const double *p, const double *q, const int64_t
     evals[0] = made;
     return 1;
 }
+
+/* Running sums for the normal sums of any leading or trailing run of a data set's n rows: row i
+ * of head holds, over rows 0 .. i-1, P = Psi^T W Psi (23 x 23), q = Psi^T W y (23) and y.W.y;
+ * row i of tail the same over rows i .. n-1. Both (n + 1) x RUN_ROW; psi_w is Psi W, wy W y. */
+#define RUN_ROW (23 * 23 + 23 + 1)
+void run_sums(const double *psi, const double *psi_w, const double *y, const double *wy,
+              int64_t n, double *head, double *tail) {
+    for (int k = 0; k < RUN_ROW; k++) head[k] = tail[n * RUN_ROW + k] = 0.0;
+    for (int pass = 0; pass < 2; pass++)
+        for (int64_t s = 0; s < n; s++) {
+            const int64_t i = pass ? n - 1 - s : s; /* head: forward; tail: backward */
+            const double *a = psi + i * 23, *b = psi_w + i * 23;
+            const double *prev = pass ? tail + (i + 1) * RUN_ROW : head + i * RUN_ROW;
+            double *next = pass ? tail + i * RUN_ROW : head + (i + 1) * RUN_ROW;
+            for (int r = 0; r < 23; r++)
+                for (int c = 0; c < 23; c++) next[r * 23 + c] = prev[r * 23 + c] + a[r] * b[c];
+            for (int r = 0; r < 23; r++) next[529 + r] = prev[529 + r] + b[r] * y[i];
+            next[552] = prev[552] + wy[i] * y[i];
+        }
+}
+
+/* The coarse fits of k runs of one data set's rows (the layers of the two-layer scan's trial
+ * interfaces), each a head (starts[r] = 0) or a tail (stops[r] = n), and the law each layer
+ * takes (layers._best_law): laws 0 (frictional) and 1 (cohesive), the frictional one where its
+ * chi2 is finite and the cohesive fit is weaker than softest_pa, else the least finite chi2.
+ * head, tail: run_sums; the data's stage-2 rows are s2a .. s2b - 1 (their psi2_w, u2, z2, w2,
+ * wy2); the rest as coarse_fit's. out[6 r ..] = (law or -1, beta, chi2, rho_f, sigma_c, X);
+ * ok[r] = 1, or 0 where the run needs the Python path. */
+void coarse_runs(const double *pr, const double *head, const double *tail, int64_t n,
+                 const int64_t *cells, int64_t ncells, const double *psi2_w, const double *u2,
+                 const double *z2, const double *w2, const double *wy2, int64_t s2a, int64_t s2b,
+                 const double *grid, int64_t m, const int64_t *idx, const int64_t *nidx,
+                 const double *lo, const double *hi, const int64_t *tj, double tan_max,
+                 double offset, double softest_pa, const int64_t *starts, const int64_t *stops,
+                 int64_t k, double *out, int64_t *ok) {
+    for (int64_t r = 0; r < k; r++) {
+        const int64_t a = starts[r], b = stops[r];
+        double *o = out + 6 * r;
+        ok[r] = 0;
+        if (!(0 <= a && a < b && b <= n) || (a != 0 && b != n)) continue;
+        const double *row = a == 0 ? head + b * RUN_ROW : tail + a * RUN_ROW;
+        const int64_t a2 = a > s2a ? a : s2a, b2 = b < s2b ? b : s2b;
+        const int64_t i0 = a2 - s2a, n2 = b2 > a2 ? b2 - a2 : 0;
+        double fits[10];
+        int64_t evals;
+        if (!coarse_fit(pr, row, row + 529, cells, ncells, psi2_w + i0 * 23, u2 + i0, z2 + i0,
+                        w2 + i0, wy2 + i0, n2, row[552], grid, m, 2, idx, nidx, lo, hi, tj,
+                        tan_max, offset, fits, &evals))
+            continue;
+        const double *fric = fits, *coh = fits + 5;
+        int law = -1;
+        if (isfinite(fric[1]) && coh[3] < softest_pa) law = 0;
+        else if (isfinite(fric[1]) && (!isfinite(coh[1]) || !(coh[1] < fric[1]))) law = 0;
+        else if (isfinite(coh[1])) law = 1;
+        o[0] = law;
+        if (law >= 0)
+            for (int c = 0; c < 5; c++) o[1 + c] = fits[5 * law + c];
+        ok[r] = 1;
+    }
+}

@@ -34,12 +34,13 @@ from onboard.analysis.kernels import (
     linear_step,
 )
 from onboard.analysis.linsolve import Face, LinearSolution, Tie, solve_bounded
-from onboard.analysis.normal import NormalSums, model_at
+from onboard.analysis.normal import NormalSums, RunSums, model_at
 from onboard.physics.geometry import Constants
 from onboard.physics.params import Probe
 from onboard.units import RHO_SOLID_KGM3, RHO_WATER_KGM3
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 #: rho_f / rho_s stays near or below random close packing (paper §4); a margin above 0.64.
 RHO_F_MAX_FRACTION = 0.72
@@ -279,6 +280,15 @@ def _coarse_packed(laws: tuple[StrengthLaw, ...], rho_w: float) -> CoarseLayouts
         idx, lo, hi = _layout_of(law, False, None, rho_w)
         rows.append((np.array(idx, dtype=np.int64), lo, hi, idx.index(2) if 2 in idx else -1))
     return coarse_layouts(rows)
+
+
+def coarse_layers(runs: RunSums, starts: IntArray, stops: IntArray, grid: Arrays,
+                  rho_w_kgm3: float, softest_pa: float) -> tuple[FloatArray, IntArray] | None:
+    """RunSums.coarse_runs with a coarse fit's layouts of the two laws (frictional, cohesive; rho0
+    free): each run's fit and the law its layer takes (layers._best_law), or None."""
+    laws = (StrengthLaw.FRICTIONAL, StrengthLaw.COHESIVE)
+    return runs.coarse_runs(starts, stops, grid, _coarse_packed(laws, rho_w_kgm3), TAN_PHI_MAX,
+                            -TAN_PHI_MAX * rho_w_kgm3, softest_pa)
 
 
 def added_mass_dvdt(g: float, a_tilde_mps2: FloatArray, fluid_mps2: FloatArray | None

@@ -53,7 +53,7 @@ FloatArray = NDArray[np.float64]
 
 _GRID = np.geomspace(BETA_MIN, BETA_MAX, 8)  # the bracketing grid of a search without a start
 _GRID.setflags(write=False)
-_GRID_ARRAYS = Arrays(_GRID)  # the grid as the compiled coarse fit takes it
+COARSE_GRID = Arrays(_GRID)  # the grid as the compiled coarse fit takes it
 MIN_FIT_POINTS = 12
 CHI2_TOL = 0.005
 
@@ -155,7 +155,7 @@ def coarse_fits(data: FitData, probe: Probe, gravity_mps2: float, laws: tuple[St
 def coarse_best(prob: BetaProblem, laws: tuple[StrengthLaw, ...]) -> dict[StrengthLaw, BetaFit]:
     """Each law's coarse fit as a BetaFit (rho0 free): the bracketing grid's best point, or its
     parabola's vertex where that is better (compiled where the kernels are built)."""
-    return prob.coarse(laws, _GRID_ARRAYS) or _coarse_python(prob, laws)
+    return prob.coarse(laws, COARSE_GRID) or _coarse_python(prob, laws)
 
 
 def _coarse_python(prob: BetaProblem, laws: tuple[StrengthLaw, ...]) -> dict[StrengthLaw, BetaFit]:

@@ -1,6 +1,7 @@
 """Whole steps of the inversion in one compiled call each (pure): the exact solve at a trial beta
-where it meets a bound (``_step.c``), and a coarse fit of both strength laws over the bracketing
-grid of beta (``_coarse.c``). Each takes the steps the Python path takes, in its order and
+where it meets a bound (``_step.c``), a coarse fit of both strength laws over the bracketing
+grid of beta, and the coarse fits of many runs of one data set's rows (``_coarse.c``: the
+two-layer scan's layers). Each takes the steps the Python path takes, in its order and
 arithmetic, and returns None where the kernels are not built or leave a step to that path;
 tests/test_kernel_paths.py holds them equal to it."""
 
@@ -105,3 +106,45 @@ def coarse_fit(sums: Arrays, probe: Arrays, yy: float, grid: Arrays, layouts: Co
                          grid.arrays[0].size, layouts.n_laws, la[0], la[1], la[2], la[3], la[4],
                          tan_max, offset, address(out), address(evals))  # fmt: skip
     return (out, int(evals[0])) if ok else None
+
+
+RUN_ROW = 23 * 23 + 23 + 1  # a row of run_sums: P, q, y.W.y
+
+
+def run_sums(psi: FloatArray, psi_w: FloatArray, y: FloatArray, wy: FloatArray
+             ) -> tuple[FloatArray, FloatArray] | None:
+    """(head, tail), each (n + 1) x RUN_ROW: row i of head sums P = Psi^T W Psi, q = Psi^T W y and
+    y.W.y over rows 0 .. i-1, row i of tail over rows i .. n-1 (``psi_w`` = Psi W, ``wy`` = W y);
+    None without the compiled kernels."""
+    lib = library()
+    if lib is None:
+        return None
+    n = psi.shape[0]
+    head, tail = np.empty((n + 1, RUN_ROW)), np.empty((n + 1, RUN_ROW))
+    ins = [np.ascontiguousarray(x, dtype=np.float64) for x in (psi, psi_w, y, wy)]  # held
+    lib.run_sums(*(address(x) for x in ins), n, address(head), address(tail))
+    return head, tail
+
+
+def coarse_runs(probe: Arrays, tables: Arrays, stage2: Arrays, s2: tuple[int, int], grid: Arrays,
+                layouts: CoarseLayouts, tan_max: float, offset: float, softest_pa: float,
+                starts: IntArray, stops: IntArray) -> tuple[FloatArray, NDArray[np.int64]] | None:
+    """The coarse fit of each run of rows starts[r] .. stops[r] - 1 (a head or a tail) of one data
+    set and the law its layer takes (layers._best_law: 0 frictional, 1 cohesive, -1 none), from
+    ``tables`` (Arrays of run_sums' head and tail) and the data's stage-2 rows ``stage2`` (Arrays
+    of cells, Psi W, u, Z, W and W y there), which are rows s2[0] .. s2[1] - 1. Rows (law, beta,
+    chi2, rho_f, sigma_c, X) and a flag per run, 0 where the run needs the Python path; None
+    without the compiled kernels or for other than the two laws."""
+    lib = library()
+    if lib is None or layouts.n_laws != 2 or grid.arrays[0].size > 16:
+        return None
+    k = starts.size
+    out, ok = np.zeros((k, 6)), np.zeros(k, dtype=np.int64)
+    st, sp = np.ascontiguousarray(starts, dtype=np.int64), np.ascontiguousarray(stops, dtype=np.int64)
+    t, c, la = tables.addrs, stage2.addrs, layouts.arrays.addrs
+    lib.coarse_runs(probe.addrs[0], t[0], t[1], tables.arrays[0].shape[0] - 1, c[0],
+                    stage2.arrays[0].shape[0], c[1], c[2], c[3], c[4], c[5], s2[0], s2[1],
+                    grid.addrs[0], grid.arrays[0].size, la[0], la[1], la[2], la[3], la[4],
+                    tan_max, offset, softest_pa, address(st), address(sp), k, address(out),
+                    address(ok))  # fmt: skip
+    return out, ok

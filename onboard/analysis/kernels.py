@@ -33,7 +33,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 ROWS = 23  # columns of Psi
-_VERSION = 8  # soilprobe_kernels_version() of the C source this module expects
+_VERSION = 9  # soilprobe_kernels_version() of the C source this module expects
 
 
 _P, _I = ctypes.c_void_p, ctypes.c_int64
@@ -76,6 +76,11 @@ def _load() -> ctypes.CDLL | None:
         lib.exact_step.argtypes = [_P, _P, _D, _D, _P, _I, _I, _P, _P, _I, _D, _D, _P, _P, _P, _P,
                                    _P, _P, _P]
         lib.exact_step.restype = ctypes.c_int
+        lib.run_sums.argtypes = [_P, _P, _P, _P, _I, _P, _P]
+        lib.run_sums.restype = None
+        lib.coarse_runs.argtypes = [_P, _P, _P, _I, _P, _I, _P, _P, _P, _P, _P, _I, _I, _P, _I,
+                                    _P, _P, _P, _P, _P, _D, _D, _D, _P, _P, _I, _P, _P]
+        lib.coarse_runs.restype = None
         return lib
     return None
 

@@ -23,10 +23,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.analysis.beta_problem import BetaFit, BetaProblem, added_mass_dvdt
+from onboard.analysis.beta_problem import (
+    NO_COV,
+    BetaFit,
+    BetaProblem,
+    added_mass_dvdt,
+    coarse_layers,
+)
 from onboard.analysis.classify import softest_clay_pa
 from onboard.analysis.fitdata import FitData
 from onboard.analysis.inversion import (
+    COARSE_GRID,
     MIN_FIT_POINTS,
     InversionResult,
     StrengthLaw,
@@ -171,8 +178,7 @@ def fit_two_layers(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: 
     if not z_hi > z_lo:
         return None
     grid = np.linspace(z_lo, z_hi, INTERFACE_TRIALS)
-    for zi in grid:
-        scan.at(float(zi))
+    scan.at_all([float(zi) for zi in grid])
     best = scan.best()
     if best is None:
         return None
@@ -184,9 +190,7 @@ def fit_two_layers(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: 
         if step <= res:
             break
         step *= 0.5
-        for zi in (zb - step, zb + step):
-            if z_lo <= zi <= z_hi:
-                scan.at(zi)
+        scan.at_all([zi for zi in (zb - step, zb + step) if z_lo <= zi <= z_hi])
         best = scan.best()
         assert best is not None
     zi = best[1]
@@ -248,6 +252,24 @@ def _wins_on(check: tuple[FitData, float], zi: float, scan: _Scan, noise2: float
     return best is not None and _wins(*_gain(other, single, best[0], noise2), best[0], single)
 
 
+def _run_of(keep: NDArray[np.bool_]) -> tuple[int, int] | None:
+    """The rows ``keep`` as (start, stop) where they are a head or a tail of the data's rows."""
+    n, k = keep.size, int(np.count_nonzero(keep))
+    start = 0 if keep[0] else n - k
+    ok = 0 < k and keep[start:start + k].all() and (start == 0 or start + k == n)
+    return (start, start + k) if ok else None
+
+
+def _side_of(got: tuple[FloatArray, NDArray[np.int64]], r: int) -> _Side | None:
+    """Run ``r``'s layer from beta_problem.coarse_layers' rows (law, beta, chi2, rho_f, sigma_c,
+    X); None where neither law's fit has a chi2."""
+    row = got[0][r]
+    if row[0] < 0:
+        return None
+    law = StrengthLaw.FRICTIONAL if row[0] == 0 else StrengthLaw.COHESIVE
+    return _Side(law, BetaFit(float(row[1]), float(row[2]), row[3:6].copy(), NO_COV))
+
+
 def _layer(top_m: float, bottom_m: float, f: InversionResult, top_iv: tuple[float, float],
            intervals: dict[str, tuple[float, float]]) -> Layer:
     return Layer(top_m, bottom_m, f.law, f.rho_f_kgm3, f.rho0_kgm3, f.beta, f.sigma_c_pa, f.phi_deg,
@@ -297,12 +319,46 @@ class _Scan:
         upper, lower = self.masks(zi)
         if upper.sum() < MIN_LAYER_POINTS or lower.sum() < MIN_LAYER_POINTS:
             return
-        fu = _best_law(_subset(self.data, upper), self.probe, self.g, self.medium,
-                       self._run_sums(upper))
-        fl = _best_law(_subset(self.data, lower), self.probe, self.g, self.medium,
-                       self._run_sums(lower))
+        fu, fl = self._side(upper), self._side(lower)
         if fu is not None and fl is not None:
             self.tried[zi] = (fu.chi2 + fl.chi2, zi, fu, fl)
+
+    def at_all(self, zis: list[float]) -> None:
+        """:meth:`at` of each trial interface in turn, the coarse fits of all their layers in one
+        compiled call where the kernels are built (from the data's running sums, made at the
+        first); a layer it leaves, by :func:`_best_law`."""
+        todo: list[tuple[float, NDArray[np.bool_], NDArray[np.bool_]]] = []
+        for zi in zis:
+            if zi in self.tried or any(zi == x[0] for x in todo):
+                continue
+            upper, lower = self.masks(zi)
+            if upper.sum() >= MIN_LAYER_POINTS and lower.sum() >= MIN_LAYER_POINTS:
+                todo.append((zi, upper, lower))
+        runs = [_run_of(keep) for _, upper, lower in todo for keep in (upper, lower)]
+        got = None
+        if todo and all(r is not None for r in runs):
+            starts = np.array([r[0] for r in runs if r is not None], dtype=np.int64)
+            stops = np.array([r[1] for r in runs if r is not None], dtype=np.int64)
+            got = coarse_layers(self._run_table(), starts, stops, COARSE_GRID,
+                                self.medium.overburden_offset_kgm3, softest_clay_pa(self.medium))
+        for i, (zi, upper, lower) in enumerate(todo):
+            fu = _side_of(got, 2 * i) if got is not None and got[1][2 * i] else self._side(upper)
+            fl = _side_of(got, 2 * i + 1) if got is not None and got[1][2 * i + 1] else \
+                self._side(lower)
+            if fu is not None and fl is not None:
+                self.tried[zi] = (fu.chi2 + fl.chi2, zi, fu, fl)
+
+    def _side(self, keep: NDArray[np.bool_]) -> _Side | None:
+        return _best_law(_subset(self.data, keep), self.probe, self.g, self.medium,
+                         self._run_sums(keep))
+
+    def _run_table(self) -> RunSums:
+        if self._runs is None:
+            d = self.data  # the added-mass term as a fresh BetaProblem of the layer takes it
+            self._runs = RunSums(d.depth_m, d.v_mps,
+                                 added_mass_dvdt(self.g, d.a_smooth_mps2, d.fluid_mps2), d.weight,
+                                 d.accel_mps2, self.probe, self.g)
+        return self._runs
 
     def _run_sums(self, keep: NDArray[np.bool_]) -> NormalSums | None:
         """The normal sums of the rows ``keep`` from the data's Psi where they are one run (a
@@ -311,12 +367,7 @@ class _Scan:
         start = int(np.argmax(keep))
         if not keep[start:start + k].all():
             return None
-        if self._runs is None:
-            d = self.data  # the added-mass term as a fresh BetaProblem of the layer takes it
-            self._runs = RunSums(d.depth_m, d.v_mps,
-                                 added_mass_dvdt(self.g, d.a_smooth_mps2, d.fluid_mps2), d.weight,
-                                 d.accel_mps2, self.probe, self.g)
-        return self._runs.run(start, start + k)[0]
+        return self._run_table().run(start, start + k)[0]
 
     def best(self) -> tuple[float, float, _Side, _Side] | None:
         return min(self.tried.values(), key=lambda x: x[0]) if self.tried else None

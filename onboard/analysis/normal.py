@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.analysis.kernel_steps import CoarseLayouts, coarse_fit
+from onboard.analysis.kernel_steps import CoarseLayouts, coarse_fit, coarse_runs, run_sums
 from onboard.analysis.kernels import (
     Arrays,
     model_accel,
@@ -37,6 +37,7 @@ from onboard.physics.geometry import Constants
 from onboard.physics.params import Probe
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 #: (row of Psi, column of [B | dB/dz]) of each entry that NormalSums.normal sets in M, in its order.
 _M_CELLS = (
@@ -120,6 +121,7 @@ class RunSums:
         self._w, self._y, self._wy = w, y_mps2, w * y_mps2
         # the stage-2 part of a run's kernel inputs, by its rows: most runs share one of a few
         self._stage2: dict[tuple[int, int], tuple[Arrays, FloatArray, FloatArray]] = {}
+        self._runs: tuple[Arrays, Arrays] | None = None  # coarse_runs' tables, made at its first call
 
     def run(self, start: int, stop: int) -> tuple[NormalSums, float]:
         """The NormalSums of rows start..stop-1 and their y.W.y."""
@@ -141,6 +143,23 @@ class RunSums:
         i2 = min(max(self._i2 - start, 0), stop - start)
         return NormalSums._of(self.probe, self._coef, psi, i2, u2, z2, sums), \
             float(self._wy[s] @ self._y[s])
+
+    def coarse_runs(self, starts: IntArray, stops: IntArray, grid: Arrays, layouts: CoarseLayouts,
+                    tan_max: float, offset: float, softest_pa: float
+                    ) -> tuple[FloatArray, NDArray[np.int64]] | None:
+        """kernel_steps.coarse_runs on these rows: each run's (head or tail) coarse fit and the
+        law its layer takes, from running sums made at the first call (the many trial
+        interfaces of one scan share them); None without the compiled kernels."""
+        if self._runs is None:
+            tables = run_sums(self._psi, self._psi_w, self._y, self._wy)
+            if tables is None:
+                return None
+            s2 = self._s2
+            self._runs = (Arrays(*tables), Arrays(_M_CELL_ARRAY, self._psi_w[s2], self._u2,
+                                                  self._z2, self._w[s2], self._wy[s2]))
+        tables_a, stage2 = self._runs
+        return coarse_runs(self._coef.compiled_in, tables_a, stage2, (self._s2.start, self._s2.stop),
+                           grid, layouts, tan_max, offset, softest_pa, starts, stops)
 
 
 def model_at(z_m: FloatArray, v_mps: FloatArray, dvdt_mps2: FloatArray, probe: Probe,
