@@ -186,7 +186,7 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
            rho0_kgm3: float | None = None, intervals: bool = True,
            start_beta: float | None = None, search_span: float | None = None,
            medium: Medium = AIR, grid_fits: list[BetaFit] | None = None,
-           contact_free: bool = True) -> InversionResult:
+           contact_free: bool = True, full_search: bool = False) -> InversionResult:
     """Fit beta, rho_f (or beta alone when rho0 is given), and the law's strength parameters.
 
     ``intervals=False`` skips the profile that the 90 % intervals need: the fit and its chi2 only
@@ -197,7 +197,8 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     ``medium`` water: the effective overburden (rho0 - rho_w) in the strength law. ``grid_fits``:
     the bracketing grid's fits, already made for these data (quick_fits). ``contact_free`` False
     keeps the data's depth origin (no contact shift): a lower layer's depths were set by the
-    contact above it."""
+    contact above it. ``full_search`` with ``intervals=False``: the search the intervals take,
+    without the profile beyond it (the same fit, no intervals)."""
     if data.t_s.size < MIN_FIT_POINTS:
         return InversionResult(False, f"too few samples in the penetration ({data.t_s.size})", law)
     rho_w = medium.overburden_offset_kgm3
@@ -219,7 +220,7 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     prob.shift_contact(f5.shift_m)
     # the search proper, with the (residual) contact shift free at every beta (a quick fit, for
     # comparing laws, settles for a coarser tolerance)
-    if intervals:
+    if intervals or full_search:
         best = _parabolic(prob, law, best.beta, 1e-3, keep)
     elif search_span is not None and search_span > 1.0:
         best = _refine(prob, law, best.beta / search_span, best.beta * search_span, 3e-3, keep,

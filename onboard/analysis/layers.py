@@ -288,9 +288,10 @@ def _final(d: FitData, coarse: _Side, probe: Probe, g: float, rho0: float | None
     beta = coarse.fit.beta
     start = beta if rho0 is None and math.isfinite(beta) else None
     # the lower layer too gets the full search the intervals need (a quick fit settles near its
-    # start: its phi erred 5.2 deg at the median on 11 drops, 1.4 with the search)
-    return invert(d, probe, g, coarse.law, rho0, start_beta=start, medium=medium,
-                  contact_free=top)
+    # start: its phi erred 5.2 deg at the median on 11 drops, 1.4 with the search), but not the
+    # profile beyond it: its intervals are not reported (fit_two_layers)
+    return invert(d, probe, g, coarse.law, rho0, intervals=top, start_beta=start, medium=medium,
+                  contact_free=top, full_search=True)
 
 
 class _Scan:
