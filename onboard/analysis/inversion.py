@@ -43,7 +43,6 @@ from onboard.analysis.beta_profile import (
 )
 from onboard.analysis.fitdata import FitData
 from onboard.analysis.kernels import Arrays
-from onboard.analysis.normal import NormalSums
 from onboard.physics.medium import AIR, Medium
 from onboard.physics.params import Probe
 
@@ -123,24 +122,20 @@ def _refine(prob: BetaProblem, law: StrengthLaw, lo_beta: float, hi_beta: float,
 
 
 def coarse_fits(data: FitData, probe: Probe, gravity_mps2: float, laws: tuple[StrengthLaw, ...],
-                medium: Medium = AIR, residuals: bool = True, sums: NormalSums | None = None
-                ) -> dict[StrengthLaw, InversionResult]:
+                medium: Medium = AIR) -> dict[StrengthLaw, InversionResult]:
     """Each law's fit (rho0 free) at the best point of the bracketing grid, or at its parabola's
     vertex where that is better: no contact shift, no errors-in-variables step, no search. Chi2s
-    good enough to compare laws for a preliminary class, at a fraction of the quick fits' cost.
-    ``residuals=False`` leaves out the model and its residual's rms and sigma_eff (NaN): what a
-    search that compares chi2s alone does not need (the two-layer fit's interface scan). ``sums``:
-    the data's normal sums, made already (a run of a larger data set's, normal.RunSums)."""
+    good enough to compare laws for a preliminary class, at a fraction of the quick fits' cost
+    (the two-layer scan takes the same fits as BetaFits, coarse_best)."""
     if data.t_s.size < MIN_FIT_POINTS:
         return {law: InversionResult(False, f"too few samples in the penetration ({data.t_s.size})",
                                      law) for law in laws}
-    prob = BetaProblem(data, probe, gravity_mps2, None, medium.overburden_offset_kgm3, sums=sums)
+    prob = BetaProblem(data, probe, gravity_mps2, None, medium.overburden_offset_kgm3)
     bests = coarse_best(prob, laws)
     out: dict[StrengthLaw, InversionResult] = {}
     for law in laws:
         best = bests[law]
-        s2, s2_eff, model = sigma_eff2(prob, best, len(law.columns) + 1) if residuals \
-            else (math.nan, math.nan, np.zeros(0))
+        s2, s2_eff, model = sigma_eff2(prob, best, len(law.columns) + 1)
         rho_f = float(best.x[0])
         rho0 = rho_f * (1 - best.beta)
         out[law] = InversionResult(

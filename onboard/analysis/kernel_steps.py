@@ -12,7 +12,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.analysis.kernels import Arrays, address, library
+from onboard.analysis.kernels import ROWS, Arrays, address, library
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -108,7 +108,7 @@ def coarse_fit(sums: Arrays, probe: Arrays, yy: float, grid: Arrays, layouts: Co
     return (out, int(evals[0])) if ok else None
 
 
-RUN_ROW = 23 * 23 + 23 + 1  # a row of run_sums: P, q, y.W.y
+RUN_ROW = ROWS * ROWS + ROWS + 1  # a row of run_sums: P, q, y.W.y
 
 
 def run_sums(psi: FloatArray, psi_w: FloatArray, y: FloatArray, wy: FloatArray

@@ -315,19 +315,15 @@ class _Scan:
         return (d.depth_m < zi) & ~near, (d.depth_m >= zi) & ~near
 
     def at(self, zi: float) -> None:
-        if zi in self.tried:
-            return
-        upper, lower = self.masks(zi)
-        if upper.sum() < MIN_LAYER_POINTS or lower.sum() < MIN_LAYER_POINTS:
-            return
-        fu, fl = self._side(upper), self._side(lower)
-        if fu is not None and fl is not None:
-            self.tried[zi] = (fu.chi2 + fl.chi2, zi, fu, fl)
+        """One trial interface, its layers fitted one by one (a single trial does not pay for the
+        running sums: the check on the data less its spikes)."""
+        self.at_all([zi], batched=False)
 
-    def at_all(self, zis: list[float]) -> None:
-        """:meth:`at` of each trial interface in turn, the coarse fits of all their layers in one
-        compiled call where the kernels are built (from the data's running sums, made at the
-        first); a layer it leaves, by :func:`_best_law`."""
+    def at_all(self, zis: list[float], batched: bool = True) -> None:
+        """Each trial interface in turn: the coarse fits of its two layers and their chi2. With
+        ``batched``, the layers of all of them in one compiled call where the kernels are built
+        (from the data's running sums, made at the first); a layer it leaves, by
+        :func:`_best_law`."""
         todo: list[tuple[float, NDArray[np.bool_], NDArray[np.bool_]]] = []
         for zi in zis:
             if zi in self.tried or any(zi == x[0] for x in todo):
@@ -337,7 +333,7 @@ class _Scan:
                 todo.append((zi, upper, lower))
         runs = [_run_of(keep) for _, upper, lower in todo for keep in (upper, lower)]
         got = None
-        if todo and all(r is not None for r in runs):
+        if batched and todo and all(r is not None for r in runs):
             starts = np.array([r[0] for r in runs if r is not None], dtype=np.int64)
             stops = np.array([r[1] for r in runs if r is not None], dtype=np.int64)
             got = coarse_layers(self._run_table(), starts, stops, COARSE_GRID,
@@ -362,13 +358,10 @@ class _Scan:
         return self._runs
 
     def _run_sums(self, keep: NDArray[np.bool_]) -> NormalSums | None:
-        """The normal sums of the rows ``keep`` from the data's Psi where they are one run (a
-        layer's always are), else None (the fit makes its own)."""
-        k = int(np.count_nonzero(keep))
-        start = int(np.argmax(keep))
-        if not keep[start:start + k].all():
-            return None
-        return self._run_table().run(start, start + k)[0]
+        """The normal sums of the rows ``keep`` from the data's Psi where they are a head or a
+        tail of its rows (a layer's always are), else None (the fit makes its own)."""
+        run = _run_of(keep)
+        return None if run is None else self._run_table().run(*run)[0]
 
     def best(self) -> tuple[float, float, _Side, _Side] | None:
         return min(self.tried.values(), key=lambda x: x[0]) if self.tried else None
