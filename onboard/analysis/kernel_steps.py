@@ -12,7 +12,15 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.analysis.kernels import ROWS, Arrays, address, library
+from onboard.analysis.kernels import (
+    ROWS,
+    Arrays,
+    address,
+    g6_pointers,
+    library,
+    step_buffer,
+    step_views,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -47,24 +55,21 @@ def exact_step(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, layout: 
         return None
     idx4 = layout.arrays[0]
     n = idx4.size
-    buf = np.empty(n * n + n + 4 + 9 + 2)  # g, h, x4, cov, (yy, chi2)
+    buf, outs = step_buffer(n)
     ints = np.full(2 * (n + 1), -1, dtype=np.int64)  # the hint, then the face found
     if hint is not None:
         ints[:n] = hint[0]
         ints[n] = int(hint[1])
-    b, i = address(buf), address(ints)
-    ga, ha = (g6_addr, g6_addr + 8 * 36) if g6_addr else (address(g6), address(h6))
-    status = int(lib.exact_step(ga, ha, yy, rho_f, layout.addrs[0], n, n0, layout.addrs[1],
-                                 layout.addrs[2], tie_j, ratio, offset, i, b, b + 8 * n * n,
-                                 b + 8 * (n * n + n), b + 8 * (n * n + n + 4),
-                                 b + 8 * (n * n + n + 13), i + 8 * (n + 1)))  # fmt: skip
-    k = n * n + n
+    i = address(ints)
+    status = int(lib.exact_step(*g6_pointers(g6, h6, g6_addr), yy, rho_f, layout.addrs[0], n, n0,
+                                 layout.addrs[1], layout.addrs[2], tie_j, ratio, offset, i,
+                                 *outs, i + 8 * (n + 1)))  # fmt: skip
     face = None
     if status == ON_A_FACE:
         got = ints[n + 1:].tolist()
         face = (tuple(got[:n]), bool(got[n] == 1))
-    return ExactStep(status, buf[:n * n].reshape(n, n), buf[n * n:k], float(buf[k + 13]),
-                     buf[k:k + 4], float(buf[k + 14]), face)
+    g, h, x4, _, yy_cut, chi2 = step_views(buf, n)
+    return ExactStep(status, g, h, yy_cut, x4, chi2, face)
 
 
 class CoarseLayouts(NamedTuple):

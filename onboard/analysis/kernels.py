@@ -262,6 +262,28 @@ def layout_arrays(idx4: IntArray, lo: FloatArray, hi: FloatArray) -> Arrays:
                   np.asarray(hi, dtype=np.float64))
 
 
+def g6_pointers(g6: FloatArray, h6: FloatArray, g6_addr: int) -> tuple[int, int]:
+    """The addresses of g6 and h6 for a step kernel: where :func:`normal_beta` put them
+    (``g6_addr``, h6 right after it), else their own."""
+    return (g6_addr, g6_addr + 8 * 36) if g6_addr else (_addr(g6), _addr(h6))
+
+
+def step_buffer(n: int) -> tuple[FloatArray, tuple[int, int, int, int, int]]:
+    """A buffer for a step kernel's outputs over ``n`` unknowns, and the addresses of its parts:
+    the cut system g (n x n) and h (n), x4 (4), cov (3 x 3) and (yy, chi2)."""
+    buf = np.empty(n * n + n + 4 + 9 + 2)
+    b, k = _addr(buf), n * n + n
+    return buf, (b, b + 8 * n * n, b + 8 * k, b + 8 * (k + 4), b + 8 * (k + 13))
+
+
+def step_views(buf: FloatArray, n: int
+               ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, float]:
+    """:func:`step_buffer`'s parts: g, h, x4, cov, yy, chi2."""
+    k = n * n + n
+    return (buf[:n * n].reshape(n, n), buf[n * n:k], buf[k:k + 4], buf[k + 4:k + 13].reshape(3, 3),
+            float(buf[k + 13]), float(buf[k + 14]))
+
+
 def linear_step(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, layout: Arrays, n0: int,
                 tie_j: int, ratio: float, offset: float, exact: bool, want_cov: bool,
                 g6_addr: int = 0) -> LinearStep:
@@ -277,16 +299,12 @@ def linear_step(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, layout:
     idx4, lo, hi = layout.arrays
     n = idx4.size
     if _LIB is not None:
-        buf = np.empty(n * n + n + 4 + 9 + 2)  # g, h, x4, cov, (yy, chi2)
-        b = _addr(buf)
-        ga, ha = (g6_addr, g6_addr + 8 * 36) if g6_addr else (_addr(g6), _addr(h6))
-        status = _LIB.linear_step(ga, ha, yy, rho_f, layout.addrs[0], n, n0,
-                                  layout.addrs[1], layout.addrs[2], tie_j, ratio, offset, int(exact),
-                                  int(want_cov), b, b + 8 * n * n, b + 8 * (n * n + n),
-                                  b + 8 * (n * n + n + 4), b + 8 * (n * n + n + 13))  # fmt: skip
-        k = n * n + n
-        return LinearStep(int(status), buf[:n * n].reshape(n, n), buf[n * n:k], float(buf[k + 13]),
-                          buf[k:k + 4], float(buf[k + 14]), buf[k + 4:k + 13].reshape(3, 3))
+        buf, outs = step_buffer(n)
+        status = _LIB.linear_step(*g6_pointers(g6, h6, g6_addr), yy, rho_f, layout.addrs[0], n,
+                                  n0, layout.addrs[1], layout.addrs[2], tie_j, ratio, offset,
+                                  int(exact), int(want_cov), *outs)  # fmt: skip
+        g, h, x4, cov, yy_cut, chi2 = step_views(buf, n)
+        return LinearStep(int(status), g, h, yy_cut, x4, chi2, cov)
     return linear_step_python(np.ascontiguousarray(g6), np.ascontiguousarray(h6), yy, rho_f,
                               idx4, n0, lo, hi, tie_j, ratio, offset, exact, want_cov)
 
