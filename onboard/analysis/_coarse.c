@@ -11,9 +11,9 @@
 /* Python's max(c, 0.0): a NaN stays NaN */
 static double floor0(double c) { return 0.0 > c ? 0.0 : c; }
 
-/* One solve at beta of the normal equations in nb (g6 then h6) for layout l; 1 done, 0 the caller
- * decides (the Python path). exact: as BetaProblem.solve's; out = (chi2, x0, x1, x2). */
-/* nb: normal equations of B alone (normal_beta_cols, 3 columns): no shift reads the rest */
+/* One solve at beta of the normal equations in nb (g6 then h6; of B alone, normal_beta_cols: no
+ * shift reads the rest) for one layout; 1 done, 0 the caller decides (the Python path). exact: as
+ * BetaProblem.solve's, the exact one through exact_step; out = (chi2, x0, x1, x2). */
 static int solve_at(const double *nb, double beta, double yy, const int64_t *idx, int64_t n,
                     const double *lo, const double *hi, int64_t tj, double tan_max,
                     double offset, int exact, double *out) {
@@ -21,22 +21,21 @@ static int solve_at(const double *nb, double beta, double yy, const int64_t *idx
     /* the tie's ratio and offset as BetaProblem gives them (zeros without a tie, as solve_bounded) */
     const double ratio = tj >= 0 ? tan_max * (1 - beta) : 0.0;
     offset = tj >= 0 ? offset : 0.0;
-    int status = linear_step(nb, nb + 36, yy, 0.0, idx, n, n, lo, hi, tj, ratio, offset, exact, 0,
-                             g, h, x4, cov, st);
-    if (status == 1 || status == 2) {
-        out[0] = floor0(st[1]);
-        for (int k = 0; k < 3; k++) out[1 + k] = x4[k];
-        return 1;
+    int ok;
+    if (exact) { /* no hint: a coarse fit's first exact solve of its layout */
+        int64_t ints[10];
+        for (int k = 0; k < 10; k++) ints[k] = -1;
+        const int st_e = exact_step(nb, nb + 36, yy, 0.0, idx, n, n, lo, hi, tj, ratio, offset,
+                                    ints, g, h, x4, cov, st, ints + n + 1);
+        ok = st_e == 1 || st_e == 3 || st_e == 4;
+    } else {
+        const int st_l = linear_step(nb, nb + 36, yy, 0.0, idx, n, n, lo, hi, tj, ratio, offset,
+                                     0, 0, g, h, x4, cov, st);
+        ok = st_l == 1 || st_l == 2;
     }
-    if (status != 0 || !exact) return 0; /* not positive definite: linsolve's LU decides */
-    int64_t ints[10];
-    for (int k = 0; k < 10; k++) ints[k] = -1; /* no hint: a coarse fit's first exact solve */
-    double x[4], chi2;
-    if (bounded_solve(g, h, st[0], lo, hi, n, tj, ratio, offset, ints, x, &chi2, ints + n + 1) < 0)
-        return 0;
-    out[0] = floor0(chi2);
-    out[1] = out[2] = out[3] = 0.0;
-    for (int a = 0; a < n; a++) out[1 + idx[a]] = x[a];
+    if (!ok) return 0; /* not positive definite, or a singular face: the Python path decides */
+    out[0] = floor0(st[1]);
+    for (int k = 0; k < 3; k++) out[1 + k] = x4[k];
     return 1;
 }
 

@@ -15,6 +15,10 @@ int linear_step(const double *g6, const double *h6, double yy, double rho_f, con
                 int64_t n, int64_t n0, const double *lo, const double *hi, int64_t tj,
                 double ratio, double offset, int exact, int want_cov, double *g, double *h,
                 double *x4, double *cov, double *out);
+int exact_step(const double *g6, const double *h6, double yy, double rho_f, const int64_t *idx4,
+               int64_t n, int64_t n0, const double *lo, const double *hi, int64_t tj,
+               double ratio, double offset, const int64_t *hint, double *g, double *h,
+               double *x4, double *cov, double *out, int64_t *face);
 int bounded_solve(const double *g, const double *h, double yy, const double *lo, const double *hi,
                   int64_t n, int64_t tj, double ratio, double offset, const int64_t *hint,
                   double *x, double *chi2, int64_t *face);
