@@ -1,6 +1,7 @@
 """The compiled paths that stand for several steps against the steps themselves: the coarse fit
 (kernel_steps.coarse_fit) against the Python grid search, the exact solve (kernel_steps.exact_step) against
-the linear step and face solver called in turn, and the normal sums of a run of rows
+the linear step and face solver called in turn, a trial beta in one call (kernel_steps.beta_step)
+against the normal equations and the solve called in turn, and the normal sums of a run of rows
 (normal.RunSums) against those made from the run's own data."""
 
 from __future__ import annotations
@@ -125,6 +126,39 @@ def test_the_exact_step_equals_the_linear_step_then_the_face_solver(
         np.testing.assert_array_equal(xf, xp)
     held = sum(bool(f) for fc in fast_faces for f in fc.values())  # type: ignore[attr-defined]
     assert held >= 30
+
+
+def test_a_trial_beta_in_one_call_equals_the_normal_equations_then_the_solve() -> None:
+    """BetaProblem.fit_at (kernel_steps.beta_step: the normal equations and the solve in one
+    call) against solve(normal(...)) on a twin problem, over the three laws, rho0 free and given,
+    the shift free and not, with the covariance and without, across beta: the same fits, the
+    same covariances and the same faces remembered, to the last bit."""
+    if not kernels.COMPILED:
+        pytest.skip("the package was built without the C kernels")
+    rng = np.random.default_rng(19)
+    laws = (*LAWS, StrengthLaw.COHESIVE_FRICTIONAL)
+    compared = 0
+    for trial in range(24):
+        probe = Probe(float(rng.uniform(2, 20)), float(rng.uniform(0.03, 0.08)),
+                      float(rng.uniform(20, 45)), float(rng.uniform(0.2, 0.6)),
+                      float(rng.uniform(0.2, 0.45)), float(rng.uniform(0.3, 0.75)))
+        d = _data(rng, probe, LAWS[trial % 2], float(rng.choice([0.005, 0.05])))
+        rho0 = None if trial % 3 else float(rng.uniform(1300, 1900))
+        one, two = BetaProblem(d, probe, 9.81, rho0), BetaProblem(d, probe, 9.81, rho0)
+        for beta in np.geomspace(0.004, 0.5, 9):
+            for shift in (False, True):
+                for law in laws:
+                    for cov in (False, True):
+                        got = one.fit_at(float(beta), law, shift, with_cov=cov)
+                        want = two.solve(float(beta), law, two.normal(float(beta), shift),
+                                         with_cov=cov)
+                        assert (got.beta, got.chi2, got.shift_m) == (want.beta, want.chi2,
+                                                                     want.shift_m)
+                        np.testing.assert_array_equal(got.x, want.x)
+                        np.testing.assert_array_equal(got.cov_unit, want.cov_unit)
+                        compared += 1
+        assert one._faces == two._faces and one.n_evals == two.n_evals
+    assert compared == 24 * 9 * 2 * 3 * 2
 
 
 def test_a_run_of_rows_has_the_normal_sums_of_its_own_data() -> None:

@@ -17,7 +17,7 @@
 
 void coefficients(const double *pr, double beta, double *out);
 
-int soilprobe_kernels_version(void) { return 9; }
+int soilprobe_kernels_version(void) { return 10; }
 
 /* Psi (n x 23), the beta-independent columns of [B | dB/dz]: stage 1 rows [i1, i2), stage 2
  * [i2, i3), stage 3 and 4 from i3; the aftbody's area c_aft min(u, lp) where u = z - lc > 0. */

@@ -1,7 +1,8 @@
 /* The exact linear solve at one beta (BetaProblem.solve without the covariance) in one call: the
  * linear step, and where it meets a bound the face solver on the cut system, with the face the
  * last solve of this layout ended on tried first. The same arithmetic as the two calls the Python
- * path makes (kernels.linear_step, then linsolve.solve_bounded's compiled search). */
+ * path makes (kernels.linear_step, then linsolve.solve_bounded's compiled search). And a search's
+ * trial beta whole: its normal equations, then that solve (beta_step). */
 #include <stdint.h>
 
 #include "_kernels.h"
@@ -27,4 +28,25 @@ int exact_step(const double *g6, const double *h6, double yy, double rho_f, cons
     for (int a = 0; a < n; a++) x4[idx4[a]] = x[a];
     out[1] = chi2;
     return st == 1 || st == 2 ? 3 : 4;
+}
+
+/* One trial beta of a search in one call (BetaProblem.fit_at): normal_beta's g6 and h6 into
+ * buf[0:42], then on them exact_step (mode 0) or linear_step, exact, with the covariance
+ * (mode 1). After the 42, buf is laid out as kernels.step_buffer lays out a step's outputs
+ * (g n x n, h n, x4 4, cov 9, (yy, chi2)); ints holds the hint (n + 1), then the face found
+ * (n + 1). Returns what the step returned. The arithmetic is the two calls' (normal_beta, then
+ * the step): the same to the bit. */
+int beta_step(const double *pr, double beta, const double *p, const double *q,
+              const int64_t *cells, int64_t ncells, const double *psi2_w, const double *u2,
+              const double *z2, const double *w2, const double *wy2, int64_t n2, double yy,
+              double rho_f, const int64_t *idx4, int64_t n, int64_t n0, const double *lo,
+              const double *hi, int64_t tj, double ratio, double offset, int mode,
+              int64_t *ints, double *buf) {
+    double *nb = buf, *g = buf + 42, *h = g + n * n, *x4 = h + n, *cov = x4 + 4, *out = cov + 9;
+    normal_beta(pr, beta, p, q, cells, ncells, psi2_w, u2, z2, w2, wy2, n2, nb);
+    if (mode == 1)
+        return linear_step(nb, nb + 36, yy, rho_f, idx4, n, n0, lo, hi, tj, ratio, offset, 1, 1,
+                           g, h, x4, cov, out);
+    return exact_step(nb, nb + 36, yy, rho_f, idx4, n, n0, lo, hi, tj, ratio, offset, ints, g, h,
+                      x4, cov, out, ints + n + 1);
 }

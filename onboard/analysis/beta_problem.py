@@ -166,6 +166,30 @@ class BetaProblem:
         g6, h6, addr = self._current_sums().normal_at(beta)
         return NormalAtBeta(g6, h6, with_shift and self.contact_free, addr)
 
+    def fit_at(self, beta: float, law: StrengthLaw, with_shift: bool = False,
+               with_cov: bool = False) -> BetaFit:
+        """``solve(beta, law, normal(beta, with_shift), with_cov=with_cov)`` (exact): a search's
+        trial beta, in one compiled call where the kernels are built and the solve needs no more
+        than the step (it is inside, or the face solver settles it); else those two calls."""
+        shift = with_shift and self.contact_free
+        idx_arr, n0, tj = self._layout_arrays(law, shift)
+        rho_f = self.rho0 / (1.0 - beta) if self.rho0 is not None else 0.0
+        ratio, offset = self._tie(beta)
+        key = (law, shift)
+        got = self._current_sums().trial(beta, self.yy, rho_f, idx_arr, n0, tj, ratio, offset,
+                                         with_cov, None if with_cov else self._faces.get(key))
+        if got is None:
+            return self.solve(beta, law, self.normal(beta, with_shift), with_cov=with_cov)
+        self.n_evals += 1
+        if with_cov and got.status in (INSIDE, PROJECTED):
+            return BetaFit(beta, max(got.chi2, 0.0), got.x4[:3].copy(), got.cov, float(got.x4[3]))
+        if not with_cov and got.status in (INSIDE, ON_A_FACE, OFF_FACES):
+            if got.face is not None:
+                self._faces[key] = got.face
+            return BetaFit(beta, max(got.chi2, 0.0), got.x4[:3].copy(), NO_COV, float(got.x4[3]))
+        # a bound met or a singular system: the Python path's steps, on these normal equations
+        return self.solve(beta, law, NormalAtBeta(got.g6, got.h6, shift, got.addr), with_cov=with_cov)
+
     def solve(self, beta: float, law: StrengthLaw, nrm: NormalAtBeta, exact: bool = True,
               with_cov: bool = False) -> BetaFit:
         """Linear solve at beta. If the normal equations carry dB/dz, solve once more with the contact

@@ -129,7 +129,7 @@ def interval_profile(prob: BetaProblem, law: StrengthLaw, best: BetaFit, s2_eff:
             beta = math.exp(lb0 + direction * d)
             if not BETA_MIN <= beta <= BETA_MAX:
                 break
-            f = prob.solve(beta, law, prob.normal(beta, with_shift=True), with_cov=True)
+            f = prob.fit_at(beta, law, with_shift=True, with_cov=True)
             pts.append(f)
             if f.chi2 > thr:
                 break

@@ -100,7 +100,7 @@ def _refine(prob: BetaProblem, law: StrengthLaw, lo_beta: float, hi_beta: float,
 
         def cost(lb: float, seen: list[BetaFit] = seen) -> float:
             beta = math.exp(lb)
-            f = prob.solve(beta, law, prob.normal(beta, with_shift))
+            f = prob.fit_at(beta, law, with_shift)
             seen.append(f)
             return f.chi2
 
@@ -200,7 +200,7 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     prob = BetaProblem(data, probe, gravity_mps2, rho0_kgm3, rho_w, contact_free)
     keep: list[BetaFit] = []
     if start_beta is not None and BETA_MIN <= start_beta <= BETA_MAX:
-        best = prob.solve(start_beta, law, prob.normal(start_beta))
+        best = prob.fit_at(start_beta, law)
     else:
         fits = grid_fits if grid_fits is not None else _profile_search(prob, (law,), _GRID)[law]
         j = int(np.argmin([f.chi2 for f in fits]))
@@ -209,9 +209,9 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
     prob.a_tilde = prob.consistent_accel(best.beta, best.x)
     # the contact, to first order in the depth offset, applied exactly to the data (twice: the
     # first-order step undershoots when the onset fit was far off)
-    f4 = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True))
+    f4 = prob.fit_at(best.beta, law, with_shift=True)
     prob.shift_contact(f4.shift_m)
-    f5 = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True))
+    f5 = prob.fit_at(best.beta, law, with_shift=True)
     prob.shift_contact(f5.shift_m)
     # the search proper, with the (residual) contact shift free at every beta (a quick fit, for
     # comparing laws, settles for a coarser tolerance)
@@ -222,14 +222,13 @@ def invert(data: FitData, probe: Probe, gravity_mps2: float, law: StrengthLaw,
                        with_shift=True)
     else:  # a quick fit (comparing laws): a parabola through three shifted fits is enough
         lb = math.log(best.beta)
-        pts = [prob.solve(math.exp(lb + d), law, prob.normal(math.exp(lb + d), with_shift=True))
-               for d in (-0.03, 0.0, 0.03)]
+        pts = [prob.fit_at(math.exp(lb + d), law, with_shift=True) for d in (-0.03, 0.0, 0.03)]
         keep.extend(pts)
         best = _vertex(prob, law, min(pts, key=lambda f: f.chi2), keep)
     prob.a_tilde = prob.consistent_accel(best.beta, best.x)
     shift_total = f4.shift_m + f5.shift_m + best.shift_m
     n_par = len(law.columns) + (1 if rho0_kgm3 is None else 0)
-    best = prob.solve(best.beta, law, prob.normal(best.beta, with_shift=True), with_cov=True)
+    best = prob.fit_at(best.beta, law, with_shift=True, with_cov=True)
     s2, s2_eff, model = sigma_eff2(prob, best, n_par)
     profile = interval_profile(prob, law, best, s2_eff, keep) if intervals else [best]
     ranges = with_floor(profile_intervals(profile, s2_eff, rho0_kgm3, rho_w), best, rho0_kgm3, rho_w) \
@@ -268,7 +267,7 @@ def _parabolic(prob: BetaProblem, law: StrengthLaw, start_beta: float, xatol: fl
         if any(abs(lb - x) < 1e-9 for x, _ in seen):
             return
         beta = math.exp(lb)
-        f = prob.solve(beta, law, prob.normal(beta, with_shift=True))
+        f = prob.fit_at(beta, law, with_shift=True)
         seen.append((lb, f))
         keep.append(f)
 
@@ -371,7 +370,7 @@ def _grid_parabola(prob: BetaProblem, law: StrengthLaw, grid: FloatArray, fits: 
         v = _vertex_of(x, [f.chi2 for f in fits[j - 1:j + 2]])
         if v is not None:
             lb = min(max(v, x[0]), x[2])
-            f = prob.solve(math.exp(lb), law, prob.normal(math.exp(lb)))
+            f = prob.fit_at(math.exp(lb), law)
             if f.chi2 < fits[j].chi2:
                 return f
     return None
@@ -398,6 +397,6 @@ def _vertex(prob: BetaProblem, law: StrengthLaw, best: BetaFit, keep: list[BetaF
     lb = _vertex_of(x, [f.chi2 for f in pts])
     if lb is None or not x[0] - 1e-9 <= lb <= x[2] + 1e-9:
         return best
-    f = prob.solve(math.exp(lb), law, prob.normal(math.exp(lb), with_shift=True))
+    f = prob.fit_at(math.exp(lb), law, with_shift=True)
     keep.append(f)
     return f if f.chi2 < best.chi2 else best

@@ -1,9 +1,9 @@
 """Whole steps of the inversion in one compiled call each (pure): the exact solve at a trial beta
-where it meets a bound (``_step.c``), a coarse fit of both strength laws over the bracketing
-grid of beta, and the coarse fits of many runs of one data set's rows (``_coarse.c``: the
-two-layer scan's layers). Each takes the steps the Python path takes, in its order and
-arithmetic, and returns None where the kernels are not built or leave a step to that path;
-tests/test_kernel_paths.py holds them equal to it."""
+where it meets a bound, and a search's trial beta whole (``_step.c``); a coarse fit of both
+strength laws over the bracketing grid of beta, and the coarse fits of many runs of one data
+set's rows (``_coarse.c``: the two-layer scan's layers). Each takes the steps the Python path
+takes, in its order and arithmetic, and returns None where the kernels are not built or leave a
+step to that path; tests/test_kernel_paths.py holds them equal to it."""
 
 from __future__ import annotations
 
@@ -16,7 +16,9 @@ from onboard.analysis.kernels import (
     ROWS,
     Arrays,
     address,
+    face_of,
     g6_pointers,
+    hint_ints,
     library,
     step_buffer,
     step_views,
@@ -56,20 +58,53 @@ def exact_step(g6: FloatArray, h6: FloatArray, yy: float, rho_f: float, layout: 
     idx4 = layout.arrays[0]
     n = idx4.size
     buf, outs = step_buffer(n)
-    ints = np.full(2 * (n + 1), -1, dtype=np.int64)  # the hint, then the face found
-    if hint is not None:
-        ints[:n] = hint[0]
-        ints[n] = int(hint[1])
+    ints = hint_ints(hint, n)
     i = address(ints)
     status = int(lib.exact_step(*g6_pointers(g6, h6, g6_addr), yy, rho_f, layout.addrs[0], n, n0,
                                  layout.addrs[1], layout.addrs[2], tie_j, ratio, offset, i,
                                  *outs, i + 8 * (n + 1)))  # fmt: skip
-    face = None
-    if status == ON_A_FACE:
-        got = ints[n + 1:].tolist()
-        face = (tuple(got[:n]), bool(got[n] == 1))
+    face = face_of(ints, n) if status == ON_A_FACE else None
     g, h, x4, _, yy_cut, chi2 = step_views(buf, n)
     return ExactStep(status, g, h, yy_cut, x4, chi2, face)
+
+
+class TrialStep(NamedTuple):
+    """What :func:`beta_step` found at one beta: the normal equations ``g6``, ``h6`` (and the
+    address of the buffer holding them, for the steps of the Python path), the step's ``status``
+    and outputs as :func:`exact_step` or kernels.linear_step gives them (``cov`` with the
+    covariance only), and the face found (on a face only)."""
+
+    status: int
+    g6: FloatArray
+    h6: FloatArray
+    addr: int
+    x4: FloatArray
+    chi2: float
+    cov: FloatArray
+    face: tuple[tuple[int, ...], bool] | None
+
+
+def beta_step(sums: Arrays, probe: Arrays, beta: float, yy: float, rho_f: float, layout: Arrays,
+              n0: int, tie_j: int, ratio: float, offset: float, with_cov: bool,
+              hint: tuple[tuple[int, ...], bool] | None) -> TrialStep | None:
+    """One trial beta in one compiled call: kernels.normal_beta on ``sums`` (a data set's, as
+    kernels.sums_arrays packs them) and ``probe``, then :func:`exact_step` on them, or with
+    ``with_cov`` kernels.linear_step (exact, with the covariance); the other arguments as those
+    take them. None without the compiled kernels."""
+    lib = library()
+    if lib is None:
+        return None
+    n = layout.arrays[0].size
+    buf = np.empty(42 + n * n + n + 4 + 9 + 2)
+    ints = hint_ints(hint, n)
+    a, b = sums.addrs, address(buf)
+    status = int(lib.beta_step(probe.addrs[0], beta, a[0], a[1], a[2], sums.arrays[2].shape[0],
+                               a[3], a[4], a[5], a[6], a[7], sums.arrays[4].size, yy, rho_f,
+                               layout.addrs[0], n, n0, layout.addrs[1], layout.addrs[2], tie_j,
+                               ratio, offset, int(with_cov), address(ints), b))  # fmt: skip
+    face = face_of(ints, n) if status == ON_A_FACE and not with_cov else None
+    _, _, x4, cov, _, chi2 = step_views(buf[42:], n)
+    return TrialStep(status, buf[:36].reshape(6, 6), buf[36:42], b, x4, chi2, cov, face)
 
 
 class CoarseLayouts(NamedTuple):

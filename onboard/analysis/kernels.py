@@ -33,7 +33,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 ROWS = 23  # columns of Psi
-_VERSION = 9  # soilprobe_kernels_version() of the C source this module expects
+_VERSION = 10  # soilprobe_kernels_version() of the C source this module expects
 
 
 _P, _I = ctypes.c_void_p, ctypes.c_int64
@@ -76,6 +76,9 @@ def _load() -> ctypes.CDLL | None:
         lib.exact_step.argtypes = [_P, _P, _D, _D, _P, _I, _I, _P, _P, _I, _D, _D, _P, _P, _P, _P,
                                    _P, _P, _P]
         lib.exact_step.restype = ctypes.c_int
+        lib.beta_step.argtypes = [_P, _D, _P, _P, _P, _I, _P, _P, _P, _P, _P, _I, _D, _D, _P, _I,
+                                  _I, _P, _P, _I, _D, _D, ctypes.c_int, _P, _P]
+        lib.beta_step.restype = ctypes.c_int
         lib.run_sums.argtypes = [_P, _P, _P, _P, _I, _P, _P]
         lib.run_sums.restype = None
         lib.coarse_runs.argtypes = [_P, _P, _P, _I, _P, _I, _P, _P, _P, _P, _P, _I, _I, _P, _I,
@@ -268,6 +271,22 @@ def g6_pointers(g6: FloatArray, h6: FloatArray, g6_addr: int) -> tuple[int, int]
     return (g6_addr, g6_addr + 8 * 36) if g6_addr else (_addr(g6), _addr(h6))
 
 
+def hint_ints(hint: tuple[tuple[int, ...], bool] | None, n: int) -> IntArray:
+    """The face solver's int buffer over ``n`` unknowns: the face to try first (each unknown's
+    state, then the tie's flag; -1: none), then room for the face it finds."""
+    ints = np.full(2 * (n + 1), -1, dtype=np.int64)
+    if hint is not None:
+        ints[:n] = hint[0]
+        ints[n] = int(hint[1])
+    return ints
+
+
+def face_of(ints: IntArray, n: int) -> tuple[tuple[int, ...], bool]:
+    """The face the solver wrote into :func:`hint_ints`'s buffer: the states, the tie's flag."""
+    got = ints[n + 1:].tolist()
+    return tuple(got[:n]), bool(got[n] == 1)
+
+
 def step_buffer(n: int) -> tuple[FloatArray, tuple[int, int, int, int, int]]:
     """A buffer for a step kernel's outputs over ``n`` unknowns, and the addresses of its parts:
     the cut system g (n x n) and h (n), x4 (4), cov (3 x 3) and (yy, chi2)."""
@@ -356,18 +375,15 @@ def bounded_solve(g: FloatArray, h: FloatArray, yy: float, lo: FloatArray, hi: F
     h = np.ascontiguousarray(h, dtype=np.float64)
     lo = np.ascontiguousarray(lo, dtype=np.float64)
     hi = np.ascontiguousarray(hi, dtype=np.float64)
-    ints = np.full(2 * (n + 1), -1, dtype=np.int64)  # the hint, then the face found
-    if hint is not None:
-        ints[:n] = hint[0]
-        ints[n] = int(hint[1])
+    ints = hint_ints(hint, n)
     out = np.empty(n + 1)  # x, chi2
     i, o = _addr(ints), _addr(out)
     status = int(_LIB.bounded_solve(_addr(g), _addr(h), yy, _addr(lo), _addr(hi), n, tie_j, ratio,
                                     offset, i, o, o + 8 * n, i + 8 * (n + 1)))  # fmt: skip
     if status < 0:
         return None
-    face = ints[n + 1:].tolist()
-    return BoundedStep(status, out[:n], float(out[n]), tuple(face[:n]), bool(face[n] == 1))
+    state, tie_on = face_of(ints, n)
+    return BoundedStep(status, out[:n], float(out[n]), state, tie_on)
 
 
 def coefficients(probe: Arrays, beta: float) -> FloatArray | None:

@@ -23,7 +23,14 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from onboard.analysis.kernel_steps import CoarseLayouts, coarse_fit, coarse_runs, run_sums
+from onboard.analysis.kernel_steps import (
+    CoarseLayouts,
+    TrialStep,
+    beta_step,
+    coarse_fit,
+    coarse_runs,
+    run_sums,
+)
 from onboard.analysis.kernels import (
     Arrays,
     model_accel,
@@ -90,6 +97,14 @@ class NormalSums:
             return got
         g6, h6 = normal_step(self._sums, self._coef.at(Constants.of(self.probe, beta)))
         return g6, h6, 0
+
+    def trial(self, beta: float, yy: float, rho_f: float, layout: Arrays, n0: int, tie_j: int,
+              ratio: float, offset: float, with_cov: bool,
+              hint: tuple[tuple[int, ...], bool] | None) -> TrialStep | None:
+        """kernel_steps.beta_step on these sums: :meth:`normal_at` and the solve at ``beta`` in
+        one compiled call, or None without the kernels."""
+        return beta_step(self._sums, self._coef.compiled_in, beta, yy, rho_f, layout, n0, tie_j,
+                         ratio, offset, with_cov, hint)
 
     def coarse(self, yy: float, grid: Arrays, layouts: CoarseLayouts, tan_max: float,
                offset: float) -> tuple[FloatArray, int] | None:
