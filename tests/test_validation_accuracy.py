@@ -22,12 +22,13 @@ from validation.score import analyse, load_subset
 
 SET = Path(__file__).resolve().parents[1] / "validation" / "set"
 STRESS_SET = SET.parent / "stress_set"
+LAYERED_SET = SET.parent / "layered_set"
 
 
 @functools.cache
 def _run(subset: str) -> tuple[list[dict[str, Any]], dict[str, dict[str, Any]], dict[str, Any]]:
-    where = STRESS_SET if subset == "stress" else SET
-    entries, truths = load_subset(where, subset)
+    where = {"stress": STRESS_SET, "layered": LAYERED_SET}.get(subset, SET)
+    entries, truths = load_subset(where, "oom" if subset == "layered" else subset)
     results = analyse(where, entries, jobs=2)
     return results, truths, score(results, truths)
 
@@ -203,11 +204,46 @@ def test_a_two_layer_ground_is_flagged_where_the_trace_shows_it() -> None:
 
 def test_a_misfit_does_not_move_the_contact() -> None:
     """Where the homogeneous model does not explain the trace, the soil fit's contact shift soaks
-    up the misfit (2.4-8.5 tolerances early on these four): the onset's contact is reported
-    (measured 0.23-2.12 tolerances off), its interval reaching the fitted one."""
+    up the misfit (2.4-8.5 tolerances early on these four). Where two layers are reported the
+    contact is the top layer's fit's, its range reaching the onset's; else the onset's where the
+    reanchoring left a shift, its range reaching the fitted one. Measured 0.01-1.08 tolerances
+    off; the ranges hold 3 of the 4 truths (o01, a clay crust at 4.2 m/s: the top layer's contact
+    0.94 tolerances late, its range 0.19-1.94; the 24 layered drops below hold 24 of 24)."""
+    covered = 0
     for rep, t in _oom("layered"):
         assert "model_misfit" in rep["flags"], t["id"]
         tol = max(1e-4, 2.0 / t["sensor"]["fs_hz"])
-        assert abs(rep["t_contact_s"] - t["t_contact_s"]) <= 2.5 * tol, t["id"]
+        assert abs(rep["t_contact_s"] - t["t_contact_s"]) <= 1.5 * tol, t["id"]
+        lo, hi = rep["intervals"]["t_contact_s"]
+        covered += lo <= t["t_contact_s"] <= hi
+    assert covered >= 3
+
+
+def test_two_layer_grounds_read_from_the_top_layers_contact() -> None:
+    """Item 7 on 24 two-layer grounds (validation/layered_set: clay over sand and sand over clay
+    in turn, interfaces at 30-70 % of the depth). Where two layers are reported (12 of 24), the
+    contact is the top layer's fit's: the homogeneous fit's, which soaks up the layers' misfit,
+    erred up to 4.5 tolerances there (5 of 12 beyond one; depth 0.72 % at the median over the 24,
+    contacts within tolerance 67 %, their ranges holding 92 %)."""
+    results, truths, s = _run("layered")
+    assert s["n"] == 24
+    layered = [(r["unknown"], truths[r["id"]]) for r in results
+               if "layered" in (r.get("unknown") or {}).get("flags", [])]
+    # measured: 12, each contact within 0.18 tolerances, the interface's range holding 10
+    assert len(layered) >= 10
+    for rep, t in layered:
+        tol = max(1e-4, 2.0 / t["sensor"]["fs_hz"])
+        assert abs(rep["t_contact_s"] - t["t_contact_s"]) <= 0.5 * tol, t["id"]
         lo, hi = rep["intervals"]["t_contact_s"]
         assert lo <= t["t_contact_s"] <= hi, t["id"]
+        assert rep["layers"][0]["bottom_m"] == rep["layers"][1]["top_m"]
+    held = sum(lo <= t["oom"]["z_interface_m"] <= hi for rep, t in layered
+               for lo, hi in [rep["layers"][1]["top_interval_m"]])
+    assert held >= len(layered) - 3
+    # over all 24 (the others flagged model_misfit, or fit_poor, with the homogeneous fit):
+    # measured contacts within tolerance 87.5 %, their ranges 100 %, depth 0.43 % (its range
+    # 95.8 %), speed 0.17 %
+    assert s["contact_within_tol"] >= 0.83
+    assert s["contact_interval_coverage"] >= 0.95
+    assert s["depth_rel"] <= 0.009 and s["v_rel"] <= 0.004
+    assert s["coverage"]["unknown"]["penetration_depth_m"]["coverage"] >= 0.9

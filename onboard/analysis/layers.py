@@ -31,6 +31,7 @@ from onboard.analysis.beta_problem import (
     coarse_layers,
 )
 from onboard.analysis.classify import softest_clay_pa
+from onboard.analysis.contact_sd import contact_sd_m
 from onboard.analysis.fitdata import FitData
 from onboard.analysis.inversion import (
     COARSE_GRID,
@@ -95,6 +96,10 @@ class TwoLayerFit:
     interface_m: float
     delta_chi2_sigma2: float  # chi2 drop over the single layer, in units of the residual variance
     penalty_sigma2: float  # what the information criterion asks for the extra parameters
+    #: how much deeper the top layer's fit put the contact (m, in the data's depth frame), and its
+    #: 1 sd (m; None where the fit has none)
+    contact_shift_m: float = 0.0
+    contact_sd_m: float | None = None
 
 
 def misfit_statistic(data: FitData, model_mps2: FloatArray, noise_mps2: float,
@@ -197,7 +202,8 @@ def fit_two_layers(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: 
     upper, lower = scan.masks(zi)
     if check is not None and not _wins_on(check, zi, scan, noise2_mps2):
         return None
-    fu = _final(_subset(data, upper), best[2], probe, gravity_mps2, rho0_kgm3, medium, True)
+    top = _subset(data, upper)
+    fu = _final(top, best[2], probe, gravity_mps2, rho0_kgm3, medium, True)
     fl = _final(_subset(data, lower), best[3], probe, gravity_mps2, rho0_kgm3, medium, False)
     if not (math.isfinite(fu.chi2) and math.isfinite(fl.chi2)):
         return None
@@ -212,7 +218,18 @@ def fit_two_layers(data: FitData, probe: Probe, gravity_mps2: float, rho0_kgm3: 
     # drops of the reference generator they held 13 of 24 truths, the top layer's 21 of 24)
     layers = (_layer(0.0, zi, fu, (0.0, 0.0), dict(fu.intervals)),
               _layer(zi, float(z[-1]), fl, top_iv, {}))
-    return TwoLayerFit(layers, zi, gain, penalty)
+    sd = contact_sd_m(top, fu, probe, gravity_mps2, rho0_kgm3, medium.overburden_offset_kgm3)
+    return TwoLayerFit(layers, zi, gain, penalty, fu.contact_shift_m, sd)
+
+
+def shifted(two: TwoLayerFit, c_m: float) -> TwoLayerFit:
+    """The layers' depths measured from a contact ``c_m`` deeper along the path (m)."""
+    upper, lower = two.layers
+    lo, hi = lower.top_interval_m
+    return dataclasses.replace(two, interface_m=two.interface_m - c_m, layers=(
+        dataclasses.replace(upper, bottom_m=upper.bottom_m - c_m),
+        dataclasses.replace(lower, top_m=lower.top_m - c_m, bottom_m=lower.bottom_m - c_m,
+                            top_interval_m=(lo - c_m, hi - c_m))))
 
 
 def with_depth_error(two: TwoLayerFit, depth_m: float, depth_iv_m: tuple[float, float],

@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 from onboard.analysis.classify import MIN_SPIKES, classify, softest_clay_pa
 from onboard.analysis.clipping import Clipping, fill_clipped, pinned_runs
 from onboard.analysis.config import AnalysisConfig
-from onboard.analysis.contact_sd import contact_sd_s
+from onboard.analysis.contact_sd import contact_sd_s, reaching_sd_s
 from onboard.analysis.fitdata import FitData, prepare
 from onboard.analysis.inversion import (
     InversionResult,
@@ -32,6 +32,7 @@ from onboard.analysis.layers import (
     TwoLayerFit,
     fit_two_layers,
     misfit_statistic,
+    shifted,
     with_depth_error,
 )
 from onboard.analysis.level_change import last_level_start
@@ -47,6 +48,7 @@ from onboard.analysis.reporting import (
 )
 from onboard.analysis.result import ImpactAnalysis, Kinematics, ModelFit
 from onboard.analysis.second_pass import (
+    at_layers_contact,
     clip_time,
     data_of,
     excluded,
@@ -190,7 +192,13 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
         impact, m, fit, data, clip = refilled(raw0, impact, m, fit, data, clip, cfg, grains)
         soil_a = soil_accel(m, cfg)
     dt = sample_interval_s(impact.t_s)
-    if fit.success:
+    # on layered ground the contact is the top layer's fit's, and so is its uncertainty
+    on_layers = at_layers_contact(impact, m, fit, data, clip, cfg, grains, m_grains, layered) \
+        if fit.success and layered is not None else None
+    if on_layers is not None:
+        m, fit, data, _ = on_layers
+        soil_a = soil_accel(m, cfg)
+    elif fit.success:
         m, fit, data = reanchored(impact, m, fit, data, clip, cfg, grains, m_grains)
         if not (med.water or clip.clipped or layered is not None):
             # the gain is read off the homogeneous model's fit: not where two layers explain the
@@ -212,10 +220,15 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
     else:
         # the contact, speed and depth do not rest on the soil fit: they keep their uncertainty
         # without one (in air as under water: a Mars gravel of a fresh draw, its fit at beta's
-        # bound, had none)
+        # bound, had none). The failed fit's contact and the onset's may each be the wrong one
+        # (that gravel's fit 0.04 ms late, its onset 0.24; a sand over a clay the cone barely
+        # entered, its fit 0.6 ms early, its onset 0.03 late): the range reaches both
+        m = dataclasses.replace(m, contact_sd_s=reaching_sd_s(m.contact_sd_s, report.t_contact_s,
+                                                               m.t_contact_s))
         report = with_kinematics(report, impact, m, cfg, clip.velocity_sd_mps)
     report = phi_in_range(report, cfg.phi_range_deg, cfg.uncertainty.k0_rel)
     if layered is not None:
+        layered = shifted(layered, on_layers[3]) if on_layers is not None else layered
         lo, hi = report.intervals.get("penetration_depth_m", [math.nan, math.nan])
         c_half = Z90 * m.contact_sd_s * m.impact_velocity_mps
         layered = with_depth_error(layered, m.penetration_depth_m, (lo, hi), c_half)

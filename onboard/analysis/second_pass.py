@@ -1,6 +1,7 @@
 """Second passes over an impact's kinematics (pure), once a soil fit exists: a clipped peak filled
 with what the fitted model reads there, and the kinematics measured again from the contact the fit
-moved to. Each pass measures, prepares and fits again, and keeps the last round that fitted."""
+moved to (on layered ground, the contact the top layer's fit found). Each pass measures, prepares
+and fits again, and keeps the last round that fitted."""
 
 from __future__ import annotations
 
@@ -11,15 +12,17 @@ from numpy.typing import NDArray
 
 from onboard.analysis.clipping import Clipping, refill
 from onboard.analysis.config import AnalysisConfig
+from onboard.analysis.contact_sd import reaching_sd_s
 from onboard.analysis.fitdata import FitData, prepare
 from onboard.analysis.inversion import InversionResult, invert
 from onboard.analysis.kinematics import MeasuredImpact, measure, sample_interval_s
+from onboard.analysis.layers import TwoLayerFit
 from onboard.analysis.model_curve import model_curve
 from onboard.analysis.shares import other_share, soil_accel
 from onboard.impact import Impact
 
-__all__ = ["clip_time", "data_of", "excluded", "measured", "on_grid", "reanchored", "refilled",
-           "refit"]
+__all__ = ["at_layers_contact", "clip_time", "data_of", "excluded", "measured", "on_grid",
+           "reanchored", "refilled", "refit"]
 
 FloatArray = NDArray[np.float64]
 
@@ -119,6 +122,40 @@ def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: Fi
             break
         m, fit, data = m2, fit2, data2
     return m, fit, data
+
+
+def at_layers_contact(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: FitData,
+                      clip: Clipping, cfg: AnalysisConfig, grains: NDArray[np.bool_] | None,
+                      m_layers: MeasuredImpact, two: TwoLayerFit
+                      ) -> tuple[MeasuredImpact, InversionResult, FitData, float] | None:
+    """The kinematics measured again from the contact the top layer's fit of ``two`` found, and
+    ``fit``'s law fitted again on them with the contact held there; the contact's sd is the top
+    layer's, widened to reach the onset's contact. On layered ground the homogeneous fit's
+    contact soaks up the layers' misfit: on the 12 of 24 layered drops of a fresh draw where two
+    layers won, it erred up to 4.5 tolerances (3 of 12 beyond 4), the top layer's 0.2 at most.
+    ``m_layers``: the measurement the layers were fitted on (its contact their depth origin;
+    ``grains`` on its grid). Returns the measurement, fit, data and how much deeper the contact
+    went (m, in m_layers' depths), or None where the measurement or the fit fails."""
+    t_c = m_layers.t_contact_s + two.contact_shift_m / max(m_layers.impact_velocity_mps, 1e-6)
+    try:
+        m2 = measured(impact, cfg, contact=(t_c, m_layers.contact_sd_s), like=m)
+    except (ValueError, IndexError, FloatingPointError):
+        return None
+    if m2.kinematics.t_s.size < 20 or not m2.impact_velocity_mps > 0:
+        return None
+    data2 = data_of(m2, cfg, excluded(clip, impact.t_s, m2, grains, m_layers))
+    fit2 = invert(data2, cfg.probe, cfg.gravity_mps2, fit.law, cfg.rho0_kgm3,
+                  start_beta=fit.beta if cfg.rho0_kgm3 is None else None, medium=cfg.medium,
+                  contact_free=False)
+    if not fit2.success:
+        return None
+    own = m_layers.contact_sd_s if two.contact_sd_m is None else \
+        two.contact_sd_m / m2.impact_velocity_mps
+    # the top layer's sd is the noise's alone; the onset places the contact too, and where the two
+    # disagree the 90 % interval reaches the onset's (validation/set o01, a clay crust 0.076 m
+    # thick at 4.2 m/s: the top layer's contact 0.94 tolerances late, its own range 0.45 wide)
+    m2 = dataclasses.replace(m2, contact_sd_s=reaching_sd_s(own, t_c, m_layers.t_contact_s))
+    return m2, fit2, data2, two.contact_shift_m
 
 
 def moves_contact(m: MeasuredImpact, fit: InversionResult, dt_s: float) -> bool:
