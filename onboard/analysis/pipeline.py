@@ -35,7 +35,6 @@ from onboard.analysis.layers import (
     shifted,
     with_depth_error,
 )
-from onboard.analysis.level_change import last_level_start
 from onboard.analysis.model_curve import model_curve
 from onboard.analysis.phi_range import layers_in_range, phi_in_range
 from onboard.analysis.refits import CONSTANT_SEARCH_SPAN, with_constants, with_kinematics
@@ -46,6 +45,7 @@ from onboard.analysis.reporting import (
     on_motion_clock,
     without_soil,
 )
+from onboard.analysis.rest_stop import ends_still
 from onboard.analysis.result import ImpactAnalysis, Kinematics, ModelFit
 from onboard.analysis.second_pass import (
     at_layers_contact,
@@ -67,7 +67,6 @@ from onboard.detect import DetectorConfig, detect_impacts
 from onboard.impact import Flag, Impact
 from onboard.physics import Soil, simulate
 from onboard.report import SoilReport
-from onboard.units import G0_MPS2
 
 __all__ = ["AnalysisConfig", "analyze_impact", "analyze_impact_stages", "analyze_trace", "model_fit"]
 
@@ -123,7 +122,9 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
     if kin.t_s.size < 20 or not m.impact_velocity_mps > 0:
         yield ImpactAnalysis(empty_report(impact, m, flags | {Flag.FIT_POOR}), kin, None)
         return
-    if Flag.NO_REST in flags and not _ends_still(impact, m, g):
+    if Flag.NO_REST in flags and not ends_still(impact.accel_mps2, sample_interval_s(impact.t_s),
+                                                m.bias_mps2, m.scale, m.noise_mps2,
+                                                m.noise_corr_samples, g):
         # the speed is integrated back from a rest that is not there: nothing of it can be trusted
         blank = dataclasses.replace(m, impact_velocity_mps=math.nan, penetration_depth_m=math.nan,
                                     duration_s=math.nan)
@@ -213,6 +214,8 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
     report = build_report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
     if fit.success and Flag.MODEL_MISFIT in flags and moves_contact(m, fit, dt):
         # the reanchoring left a shift that soaks up the misfit: the onset's contact stands
+        report = at_onset_contact(report, m)
+    if on_layers is not None:  # the top layer's contact, not the homogeneous fit's
         report = at_onset_contact(report, m)
     if fit.success:
         report = with_constants(report, impact, m, fit, data, cfg, clip.velocity_sd_mps,
@@ -332,32 +335,6 @@ def _layers(data: FitData, fit: InversionResult, m: MeasuredImpact, cfg: Analysi
     if two is not None:
         flags.add(Flag.LAYERED)
     return two
-
-
-#: A record that ends soon after the stop (no rest window) still gives the speed, integrated back
-#: from its end, where its last samples read +g within the noise: at least this long (s) and this
-#: many samples after the stop, the last step down in the level of the record's last
-#: STILL_SEARCH_S (the braking's end), less STILL_SETTLE_SAMPLES for the anti-alias filter's
-#: tail. A probe still braking at the end of the record reads well above +g there.
-STILL_TAIL_S = 3e-4
-STILL_TAIL_SAMPLES = 4
-STILL_SETTLE_SAMPLES = 2
-STILL_SEARCH_S = 0.01
-
-
-def _ends_still(impact: Impact, m: MeasuredImpact, g: float) -> bool:
-    """Does a record without a full rest window still end with the probe still (its samples after
-    the braking's end read +g within the noise)? Then the integration back from the end holds."""
-    dt = sample_interval_s(impact.t_s)
-    n_min = max(STILL_TAIL_SAMPLES, int(round(STILL_TAIL_S / dt)))
-    last = (impact.accel_mps2[-max(int(STILL_SEARCH_S / dt), 4 * n_min):] - m.bias_mps2) \
-        / m.scale - g
-    tail = last[last_level_start(last, dt, m.noise_corr_samples, (n_min, 0.0))
-                + STILL_SETTLE_SAMPLES:]
-    if tail.size < n_min:
-        return False
-    tol = max(0.1 * G0_MPS2, 4.0 * m.noise_mps2 * math.sqrt(m.noise_corr_samples / tail.size))
-    return abs(float(np.mean(tail))) <= tol
 
 
 def _spikes_of(both: InversionResult, t: FloatArray, z: FloatArray, v: FloatArray,

@@ -12,8 +12,10 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from onboard.analysis.level_change import last_level_start
 from onboard.analysis.order_stats import robust_std
 from onboard.detect_config import WATER_REST_WINDOW_S
+from onboard.units import G0_MPS2
 
 FloatArray = NDArray[np.float64]
 
@@ -94,3 +96,30 @@ def steady_end(x: FloatArray, dt: float, corr: float) -> int:
             # the change may have begun within the window before, short of its tolerance
             return max(i - w, w)
     return x.size
+
+
+#: A record that ends soon after the stop (no rest window) still gives the speed, integrated back
+#: from its end, where its last samples read +g within the noise: at least this long (s) and this
+#: many samples after the stop, the last step down in the level of the record's last
+#: STILL_SEARCH_S (the braking's end), less STILL_SETTLE_SAMPLES for the anti-alias filter's
+#: tail. A probe still braking at the end of the record reads well above +g there.
+STILL_TAIL_S = 3e-4
+STILL_TAIL_SAMPLES = 4
+STILL_SETTLE_SAMPLES = 2
+STILL_SEARCH_S = 0.01
+
+
+def ends_still(raw_mps2: FloatArray, dt_s: float, bias_mps2: float, scale: float,
+               noise_mps2: float, noise_corr_samples: float, g: float) -> bool:
+    """Does a record without a full rest window (``raw_mps2``, as read, ``dt_s`` apart; the
+    sensor's bias, gain ``scale``, noise and its correlation in samples as measured) still end
+    with the probe still, its samples after the braking's end reading +g within the noise? Then
+    the integration back from the end holds."""
+    n_min = max(STILL_TAIL_SAMPLES, int(round(STILL_TAIL_S / dt_s)))
+    last = (raw_mps2[-max(int(STILL_SEARCH_S / dt_s), 4 * n_min):] - bias_mps2) / scale - g
+    tail = last[last_level_start(last, dt_s, noise_corr_samples, (n_min, 0.0))
+                + STILL_SETTLE_SAMPLES:]
+    if tail.size < n_min:
+        return False
+    tol = max(0.1 * G0_MPS2, 4.0 * noise_mps2 * math.sqrt(noise_corr_samples / tail.size))
+    return abs(float(np.mean(tail))) <= tol

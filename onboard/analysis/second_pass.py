@@ -129,10 +129,12 @@ def at_layers_contact(impact: Impact, m: MeasuredImpact, fit: InversionResult, d
                       m_layers: MeasuredImpact, two: TwoLayerFit
                       ) -> tuple[MeasuredImpact, InversionResult, FitData, float] | None:
     """The kinematics measured again from the contact the top layer's fit of ``two`` found, and
-    ``fit``'s law fitted again on them with the contact held there; the contact's sd is the top
-    layer's, widened to reach the onset's contact. On layered ground the homogeneous fit's
-    contact soaks up the layers' misfit: on the 12 of 24 layered drops of a fresh draw where two
-    layers won, it erred up to 4.5 tolerances (3 of 12 beyond 4), the top layer's 0.2 at most.
+    ``fit``'s law fitted again on them (its contact free: the report keeps the measurement's,
+    pipeline); the contact's sd is the top layer's, widened to reach the onset's contact. On
+    layered ground the homogeneous fit's contact soaks up the layers' misfit: on the 12 of 24
+    drops of validation/layered_set where two layers won, it erred up to 4.5 tolerances (3 of
+    12 beyond 4), the top layer's 0.2 at most. (The homogeneous fit made with the contact held
+    there read a falsely layered sand's rho_f 49 % off, its own fit 14 %.)
     ``m_layers``: the measurement the layers were fitted on (its contact their depth origin;
     ``grains`` on its grid). Returns the measurement, fit, data and how much deeper the contact
     went (m, in m_layers' depths), or None where the measurement or the fit fails."""
@@ -144,9 +146,7 @@ def at_layers_contact(impact: Impact, m: MeasuredImpact, fit: InversionResult, d
     if m2.kinematics.t_s.size < 20 or not m2.impact_velocity_mps > 0:
         return None
     data2 = data_of(m2, cfg, excluded(clip, impact.t_s, m2, grains, m_layers))
-    fit2 = invert(data2, cfg.probe, cfg.gravity_mps2, fit.law, cfg.rho0_kgm3,
-                  start_beta=fit.beta if cfg.rho0_kgm3 is None else None, medium=cfg.medium,
-                  contact_free=False)
+    fit2 = refit(data2, fit, cfg)
     if not fit2.success:
         return None
     own = m_layers.contact_sd_s if two.contact_sd_m is None else \
