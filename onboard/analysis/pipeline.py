@@ -212,10 +212,10 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
         # the contact is the fit's now, and so is its uncertainty
         m = dataclasses.replace(m, contact_sd_s=contact_sd_s(data, fit, cfg, m, m_grains, dt))
     report = build_report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
-    if fit.success and Flag.MODEL_MISFIT in flags and moves_contact(m, fit, dt):
-        # the reanchoring left a shift that soaks up the misfit: the onset's contact stands
-        report = at_onset_contact(report, m)
-    if on_layers is not None:  # the top layer's contact, not the homogeneous fit's
+    if on_layers is not None or (fit.success and Flag.MODEL_MISFIT in flags
+                                 and moves_contact(m, fit, dt)):
+        # the measurement's contact stands, not the homogeneous fit's: the top layer's, or the
+        # onset's where the reanchoring left a shift that soaks up the misfit
         report = at_onset_contact(report, m)
     if fit.success:
         report = with_constants(report, impact, m, fit, data, cfg, clip.velocity_sd_mps,
