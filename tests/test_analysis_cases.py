@@ -340,3 +340,18 @@ def test_a_failed_soil_fit_in_air_keeps_the_kinematics_intervals() -> None:
                        truth["depth_m"]), ("t_contact_s", truth["t_contact_s"])):
         lo, hi = rep.intervals[name]
         assert lo <= true <= hi, name
+
+
+def test_a_misfit_contact_range_reaches_the_onsets() -> None:
+    """A clay crust 0.063 m thick over a loose sand at 18 m/s (a fresh draw's out-of-model drop),
+    read as a mixed soil flagged model_misfit: the soil fit put the contact 1.4 tolerances early
+    with a range 1.3 tolerances wide that left the truth out; the onset's contact was 0.5 late.
+    Where the model does not explain the trace, the fitted contact's range reaches the onset's."""
+    rep, truth = _report("777017-o00")
+    assert "model_misfit" in rep.flags and rep.class_confidence <= 0.5
+    # measured: 0.139 ms early, the range 0.35 ms early to 0.09 ms late
+    lo, hi = rep.intervals["t_contact_s"]
+    assert lo <= truth["t_contact_s"] <= hi
+    assert abs(rep.t_contact_s - truth["t_contact_s"]) <= 2e-4
+    assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.01)
+

@@ -209,8 +209,15 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
             m, fit, data = _gain_read(impact, m, fit, quick, data, clip, cfg, grains, m_grains,
                                       dt)
         soil_a = soil_accel(m, cfg)
-        # the contact is the fit's now, and so is its uncertainty
-        m = dataclasses.replace(m, contact_sd_s=contact_sd_s(data, fit, cfg, m, m_grains, dt))
+        # the contact is the fit's now, and so is its uncertainty; where the model does not
+        # explain the trace, the fit's contact may soak up what it misses, and the range reaches
+        # the onset's (a fresh draw's clay over sand read as mixed: the fit's contact 1.4
+        # tolerances early, its range 1.3 wide, the onset 0.5 late)
+        sd = contact_sd_s(data, fit, cfg, m, m_grains, dt)
+        if Flag.MODEL_MISFIT in flags:
+            t_fit = m.t_contact_s + fit.contact_shift_m / max(m.impact_velocity_mps, 1e-6)
+            sd = reaching_sd_s(sd, t_fit, m_grains.t_contact_s)
+        m = dataclasses.replace(m, contact_sd_s=sd)
     report = build_report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
     if on_layers is not None or (fit.success and Flag.MODEL_MISFIT in flags
                                  and moves_contact(m, fit, dt)):
