@@ -355,3 +355,19 @@ def test_a_misfit_contact_range_reaches_the_onsets() -> None:
     assert abs(rep.t_contact_s - truth["t_contact_s"]) <= 2e-4
     assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.01)
 
+
+def test_an_onset_fit_on_the_trigger_is_no_onset() -> None:
+    """A gravel at 11.5 m/s behind a heavy anti-alias filter (order 1, fc 0.19 fs), its first grain
+    0.57 ms after contact: the onset fit settled on its window's last allowed contact, the
+    trigger, 0.39 ms late with a sd of 0.1 ms, the grain's neighbours having taken the rise
+    before it; the soil fit, flat in the contact there, left it 1.67 tolerances late, the range
+    leaving the truth out. A contact on the trigger is no onset seen: the wider loose fit
+    stands."""
+    rep, truth = _report("777019-097", stated=True)
+    assert rep.soil_class.value == "gravel"
+    # measured: 0.01 ms late, the speed +0.03 %, the depth +0.04 %
+    assert abs(rep.t_contact_s - truth["t_contact_s"]) <= 0.5 * 2e-4
+    lo, hi = rep.intervals["t_contact_s"]
+    assert lo <= truth["t_contact_s"] <= hi
+    assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.005)
+

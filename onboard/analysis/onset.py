@@ -174,7 +174,8 @@ def robust_onset(t: FloatArray, a: FloatArray, level: float, t_lo: float, t_hi: 
     or, with ``need_rise``, less than MIN_KEPT of the rise left: grains right at entry, where no
     smooth onset is seen). A contact on the window's start ``t_lo`` is the search's bound: the
     search is made again from as far again before it, and where it stays on that bound too, None
-    (the spikes' gaps left only noise, which a vanishing polynomial fits from any start)."""
+    (the spikes' gaps left only noise, which a vanishing polynomial fits from any start). A
+    contact on the window's other bound ``t_hi`` (the trigger) is no onset seen either: None."""
     fit, pinned = _robust_onset(t, a, level, t_lo, t_hi, t_end, noise, need_rise)
     if pinned and t.size and t_lo > float(t[0]):
         # the contact may lie before the window (an onset guess late on a slow, noisy rise)
@@ -211,6 +212,10 @@ def _robust_onset(t: FloatArray, a: FloatArray, level: float, t_lo: float, t_hi:
     kept = n_kept / max(float(np.count_nonzero(after)), 1.0)
     enough = kept >= MIN_KEPT or (n_kept >= MIN_KEPT_SAMPLES and kept >= MIN_KEPT_MANY)
     pinned = fit[0] <= t_lo + 1e-9 * max(t_end - t_lo, 0.0)
+    if fit[0] >= t_hi - 1e-9 * max(t_end - t_lo, 0.0):
+        # on the trigger: the rise before it went with a grain's neighbours (validation/cases
+        # 777019-097: 0.39 ms late, its sd 0.1 ms), and no onset is seen
+        return None, pinned
     # and what is left must rise: where the spikes took every sample that stood clear of the
     # noise, any contact fits the rest (a gravel's first grain at entry, 2 ms early)
     rest = a[after & keep] - level
