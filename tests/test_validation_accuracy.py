@@ -140,7 +140,7 @@ def test_the_sensor_envelope_edges() -> None:
     for r in results:
         rep = r.get("unknown") or {}
         assert "no_rest" not in rep.get("flags", []) and rep.get("impact_velocity_mps"), r["id"]
-    # measured: contact 100 %, v 0.95 %, z 0.83 %, v's 90 % interval holds 79 % of the truths (a
+    # measured: contact 100 %, v 0.95 %, z 0.79 %, v's 90 % interval holds 79 % of the truths (a
     # 1-2 % gain error against the default 1 % sd). With the quiet segments' reading alone:
     # v 1.47 %, z 1.24 %, v's interval 71 %
     assert s["contact_within_tol"] >= 0.95
