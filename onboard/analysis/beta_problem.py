@@ -184,9 +184,7 @@ class BetaProblem:
         if with_cov and got.status in (INSIDE, PROJECTED):
             return BetaFit(beta, max(got.chi2, 0.0), got.x4[:3].copy(), got.cov, float(got.x4[3]))
         if not with_cov and got.status in (INSIDE, ON_A_FACE, OFF_FACES):
-            if got.face is not None:
-                self._faces[key] = got.face
-            return BetaFit(beta, max(got.chi2, 0.0), got.x4[:3].copy(), NO_COV, float(got.x4[3]))
+            return self._exact_fit(beta, key, got.x4, got.chi2, got.face)
         # a bound met or a singular system: the Python path's steps, on these normal equations
         return self.solve(beta, law, NormalAtBeta(got.g6, got.h6, shift, got.addr), with_cov=with_cov)
 
@@ -207,10 +205,7 @@ class BetaProblem:
             fast = exact_step(nrm.g6, nrm.h6, self.yy, rho_f, idx_arr, n0, tj, ratio, offset,
                               self._faces.get((law, shift)), nrm.addr)
             if fast is not None and fast.status in (INSIDE, ON_A_FACE, OFF_FACES):
-                if fast.face is not None:
-                    self._faces[(law, shift)] = fast.face
-                return BetaFit(beta, max(fast.chi2, 0.0), fast.x4[:3].copy(), NO_COV,
-                               float(fast.x4[3]))
+                return self._exact_fit(beta, (law, shift), fast.x4, fast.chi2, fast.face)
         step = linear_step(nrm.g6, nrm.h6, self.yy, rho_f, idx_arr, n0, tj, ratio, offset, exact,
                            with_cov, nrm.addr)
         if step.status == INSIDE or step.status == PROJECTED:
@@ -225,6 +220,14 @@ class BetaProblem:
             g[n0, n0] = float(x0 @ nrm.g6[3:, 3:] @ x0)
             h[n0] = -float(hl[3:] @ x0)
         return self._bounded(beta, law, shift, g, h, yy, exact, with_cov, rho_f)
+
+    def _exact_fit(self, beta: float, key: tuple[StrengthLaw, bool], x4: FloatArray, chi2: float,
+                   face: Face | None) -> BetaFit:
+        """The fit a compiled exact step found (x4 = rho_f, sigma_c, X, shift), the face it ended
+        on remembered for the layout ``key``'s next solve."""
+        if face is not None:
+            self._faces[key] = face
+        return BetaFit(beta, max(chi2, 0.0), x4[:3].copy(), NO_COV, float(x4[3]))
 
     def coarse(self, laws: tuple[StrengthLaw, ...], grid: Arrays) -> dict[StrengthLaw, BetaFit] | None:
         """Each law's best fit on the beta ``grid`` (Arrays of the betas), or at the vertex of the

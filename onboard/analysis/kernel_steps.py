@@ -95,7 +95,7 @@ def beta_step(sums: Arrays, probe: Arrays, beta: float, yy: float, rho_f: float,
     if lib is None:
         return None
     n = layout.arrays[0].size
-    buf = np.empty(42 + n * n + n + 4 + 9 + 2)
+    buf, _ = step_buffer(n, lead=42)  # g6 (6 x 6) and h6 first, as normal_beta writes them
     ints = hint_ints(hint, n)
     a, b = sums.addrs, address(buf)
     status = int(lib.beta_step(probe.addrs[0], beta, a[0], a[1], a[2], sums.arrays[2].shape[0],

@@ -287,11 +287,12 @@ def face_of(ints: IntArray, n: int) -> tuple[tuple[int, ...], bool]:
     return tuple(got[:n]), bool(got[n] == 1)
 
 
-def step_buffer(n: int) -> tuple[FloatArray, tuple[int, int, int, int, int]]:
-    """A buffer for a step kernel's outputs over ``n`` unknowns, and the addresses of its parts:
-    the cut system g (n x n) and h (n), x4 (4), cov (3 x 3) and (yy, chi2)."""
-    buf = np.empty(n * n + n + 4 + 9 + 2)
-    b, k = _addr(buf), n * n + n
+def step_buffer(n: int, lead: int = 0) -> tuple[FloatArray, tuple[int, int, int, int, int]]:
+    """A buffer for a step kernel's outputs over ``n`` unknowns, after ``lead`` values of
+    another's (beta_step's normal equations), and the addresses of its parts: the cut system g
+    (n x n) and h (n), x4 (4), cov (3 x 3) and (yy, chi2)."""
+    buf = np.empty(lead + n * n + n + 4 + 9 + 2)
+    b, k = _addr(buf) + 8 * lead, n * n + n
     return buf, (b, b + 8 * n * n, b + 8 * k, b + 8 * (k + 4), b + 8 * (k + 13))
 
 

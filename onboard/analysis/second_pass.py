@@ -106,14 +106,11 @@ def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: Fi
         if not moves_contact(m, fit, dt):
             break
         shift_s = fit.contact_shift_m / max(m.impact_velocity_mps, 1e-6)
-        try:
-            m2 = measured(impact, cfg, contact=(m.t_contact_s + shift_s, m.contact_sd_s), like=m)
-        except (ValueError, IndexError, FloatingPointError):
+        again = _from_contact(impact, m, fit, clip, cfg, grains, m0,
+                              (m.t_contact_s + shift_s, m.contact_sd_s))
+        if again is None:
             break
-        if m2.kinematics.t_s.size < 20 or not m2.impact_velocity_mps > 0:
-            break
-        data2 = data_of(m2, cfg, excluded(clip, impact.t_s, m2, grains, m0))
-        fit2 = refit(data2, fit, cfg)
+        m2, data2, fit2 = again
         # a fit that agrees with the model moves the contact less each round, or fits better;
         # where it moves it as far again and fits no better, the shift soaks up a misfit
         shrinks = abs(fit2.contact_shift_m) <= REANCHOR_SHRINK * abs(fit.contact_shift_m)
@@ -139,16 +136,11 @@ def at_layers_contact(impact: Impact, m: MeasuredImpact, fit: InversionResult, d
     ``grains`` on its grid). Returns the measurement, fit, data and how much deeper the contact
     went (m, in m_layers' depths), or None where the measurement or the fit fails."""
     t_c = m_layers.t_contact_s + two.contact_shift_m / max(m_layers.impact_velocity_mps, 1e-6)
-    try:
-        m2 = measured(impact, cfg, contact=(t_c, m_layers.contact_sd_s), like=m)
-    except (ValueError, IndexError, FloatingPointError):
+    again = _from_contact(impact, m, fit, clip, cfg, grains, m_layers,
+                          (t_c, m_layers.contact_sd_s))
+    if again is None or not again[2].success:
         return None
-    if m2.kinematics.t_s.size < 20 or not m2.impact_velocity_mps > 0:
-        return None
-    data2 = data_of(m2, cfg, excluded(clip, impact.t_s, m2, grains, m_layers))
-    fit2 = refit(data2, fit, cfg)
-    if not fit2.success:
-        return None
+    m2, data2, fit2 = again
     own = m_layers.contact_sd_s if two.contact_sd_m is None else \
         two.contact_sd_m / m2.impact_velocity_mps
     # the top layer's sd is the noise's alone; the onset places the contact too, and where the two
@@ -156,6 +148,23 @@ def at_layers_contact(impact: Impact, m: MeasuredImpact, fit: InversionResult, d
     # thick at 4.2 m/s: the top layer's contact 0.94 tolerances late, its own range 0.45 wide)
     m2 = dataclasses.replace(m2, contact_sd_s=reaching_sd_s(own, t_c, m_layers.t_contact_s))
     return m2, fit2, data2, two.contact_shift_m
+
+
+def _from_contact(impact: Impact, m: MeasuredImpact, fit: InversionResult, clip: Clipping,
+                  cfg: AnalysisConfig, grains: NDArray[np.bool_] | None, m_grains: MeasuredImpact,
+                  contact: tuple[float, float]
+                  ) -> tuple[MeasuredImpact, FitData, InversionResult] | None:
+    """The kinematics measured from ``contact`` (s, its 1 sd; the gain as ``m`` has it), their
+    fit data (the clipped samples and ``grains``, on ``m_grains``' grid, left out) and ``fit``'s
+    law fitted again on them; None where the measurement fails or leaves no penetration."""
+    try:
+        m2 = measured(impact, cfg, contact=contact, like=m)
+    except (ValueError, IndexError, FloatingPointError):
+        return None
+    if m2.kinematics.t_s.size < 20 or not m2.impact_velocity_mps > 0:
+        return None
+    data2 = data_of(m2, cfg, excluded(clip, impact.t_s, m2, grains, m_grains))
+    return m2, data2, refit(data2, fit, cfg)
 
 
 def moves_contact(m: MeasuredImpact, fit: InversionResult, dt_s: float) -> bool:
