@@ -88,10 +88,16 @@ def test_a_smooth_rise_before_the_first_grain_places_the_contact(name: str) -> N
     # soil fit did not bring it back) or the soil fit 3 samples early (070)
     rep, truth = _report(name)
     dt = 1.0 / truth["sensor"]["fs_hz"]
-    # measured: +0.47 and -0.12 samples; depth -0.32 % and +0.39 %
+    # measured: +0.05 and -0.38 samples; depth -0.56 % and +0.20 %; speed -0.58 % and -0.01 %.
+    # Their probe files state nothing, so the gain is the default 1 % and read off the trace:
+    # 030's reading (+0.68 %, sd 0.95 %) moves its speed as much, inside its range (-1.7 to
+    # +0.6 %); before a mixed soil's clay matrix could hold pore water its fit read rho_f at the
+    # dry packing's cap (1915 against 2171), phi 50 deg, and the gain -0.45 %: speed +0.12 %
     assert abs(rep.t_contact_s - truth["t_contact_s"]) <= 0.5 * max(1e-4, 2.0 * dt)
     assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.01)
-    assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.005)
+    assert rep.impact_velocity_mps == pytest.approx(truth["v0_mps"], rel=0.01)
+    lo, hi = rep.intervals["impact_velocity_mps"]
+    assert lo <= truth["v0_mps"] <= hi
     assert rep.soil_class == truth["soil_class"]
 
 
@@ -371,3 +377,17 @@ def test_an_onset_fit_on_the_trigger_is_no_onset() -> None:
     assert lo <= truth["t_contact_s"] <= hi
     assert rep.penetration_depth_m == pytest.approx(truth["depth_m"], rel=0.005)
 
+
+
+def test_a_mixed_soils_clay_matrix_holds_pore_water() -> None:
+    """A mixed soil on a clay matrix (rho0 1994, beta 0.10: rho_f 2221) at 12 m/s: the mixed fit
+    (cohesion and friction both free) held rho_f at the dry packing's 1915 while the clay fit
+    allowed pore water, so it read 1746 with a range (1602-1937) that left the truth out, and
+    sigma_c 6.7 % low. A matrix with cohesion holds water as a clay does."""
+    rep, truth = _report("777020-024", stated=True)
+    assert rep.soil_class.value == "mixed"
+    # measured: rho_f 2145 (-3.4 %), range 1835-2322; sigma_c -0.9 %
+    assert rep.rho_f_kgm3 == pytest.approx(truth["rho_f_kgm3"], rel=0.07)
+    lo, hi = rep.intervals["rho_f_kgm3"]
+    assert lo <= truth["rho_f_kgm3"] <= hi
+    assert rep.sigma_c_pa == pytest.approx(truth["sigma_c_pa"], rel=0.03)

@@ -56,15 +56,17 @@ def test_main_set_meets_the_targets() -> None:
     assert s["grain_rel"] <= _limit(0.15, 0.034)
     # measured 1.000 (twelve fresh draws: 97.5-100 %, 99.7 % of the 1560 drops of all thirteen: 4 out)
     assert s["contact_within_tol"] >= 0.975
-    # the contact's own 90 % interval (the fit's sd, the unknown filter's delay): measured 96.7 %
+    # the contact's own 90 % interval (the fit's sd, the unknown filter's delay): measured 97.5 %
     # of the truths, median width 0.62 tolerances (1.08 with the default constants' refits)
     assert s["contact_interval_coverage"] >= 0.90
     assert s["contact_interval_width_tol"] <= 2.0 * 0.62
-    # measured: pooled 90.1 % / 95.6 % (rho0 unknown / given; seventeen main draws 86.2-92.2 % /
-    # 93.6-97.0 %; 91.0 / 96.5 % before the speed and depth took the noise's measured
-    # correlation). Before the model-error terms of sigma_c, phi and (rho0 given) beta and rho_f
-    # (analysis/beta_profile.py) these covered 67 %, 75 % and 63 % (measured now 91.1 %, 85.3 %,
-    # 89.2 % and 98.3 %)
+    # measured: pooled 90.8 % / 95.6 % (rho0 unknown / given; seventeen main draws 86.2-92.2 % /
+    # 93.6-97.0 % before a mixed soil's rho_f could hold pore water, 90.1 % here; 91.0 / 96.5 %
+    # before the speed and depth took the noise's measured correlation). Before the model-error
+    # terms of sigma_c, phi and (rho0 given) beta and rho_f (analysis/beta_profile.py) these
+    # covered 67 %, 75 % and 63 % (measured now 88.9 %, 82.7 %, 89.2 % and 98.3 %). With rho0
+    # unknown, rho0, rho_f and beta: 87.5, 86.7 and 87.5 % (85.0, 84.2, 85.8 % with a mixed
+    # soil's rho_f at the dry packing's cap; four fresh draws 73.3-83.3 -> 80.8-87.5 %)
     cov = s["coverage"]
     for mode in ("unknown", "given"):
         assert COVERAGE_RANGE[0] <= cov[mode]["pooled"]["coverage"] <= COVERAGE_RANGE[1], cov[mode]
@@ -72,6 +74,8 @@ def test_main_set_meets_the_targets() -> None:
     assert cov["unknown"]["phi_deg"]["coverage"] >= 0.80
     assert cov["given"]["beta"]["coverage"] >= 0.80
     assert cov["given"]["rho_f_kgm3"]["coverage"] >= 0.85
+    for name in ("rho0_kgm3", "rho_f_kgm3", "beta"):
+        assert cov["unknown"][name]["coverage"] >= 0.85, name
 
 
 def test_main_set_with_the_default_uncertainties() -> None:
@@ -108,11 +112,11 @@ def test_constants_off_by_their_uncertainty() -> None:
     """mu and K0 each off by a lognormal 20 % draw in the probe file, the gain by a normal 1 %."""
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
-    # measured: class 95.8 %, v 0.40 %, z 0.38 %, rho_f 10.9 %, sigma_c 8.2 %, phi 2.65 deg,
-    # contact 100 %, pooled coverage 90.9 % (twelve fresh draws: see docs/analysis.md section 8).
+    # measured: class 95.8 %, v 0.41 %, z 0.38 %, rho_f 10.9 %, sigma_c 8.2 %, phi 2.65 deg,
+    # contact 100 %, pooled coverage 90.1 % (twelve fresh draws: see docs/analysis.md section 8).
     # Before the penetration read the gain (analysis/trace_gain.py): v 0.57 %, z 0.52 %,
     # contact 98.3 %
-    assert s["v_rel"] <= _limit(0.01, 0.0040) and s["depth_rel"] <= _limit(0.01, 0.0038)
+    assert s["v_rel"] <= _limit(0.01, 0.0041) and s["depth_rel"] <= _limit(0.01, 0.0038)
     assert s["rho_f_rel_unknown"] <= 0.20
     assert s["sigma_c_rel"] <= _limit(0.20, 0.082)
     # (a sand's phi held within 27-45 deg: 3.6 deg without; ten fresh draws 2.0-4.4, 2.0-5.6 without)
@@ -121,7 +125,7 @@ def test_constants_off_by_their_uncertainty() -> None:
     # measured 99.2 % of the truths in the contact's interval, median width 0.95 tolerances
     assert s["contact_interval_coverage"] >= 0.90
     assert s["contact_interval_width_tol"] <= 2.0 * 0.95
-    # the speed's interval, now that the penetration narrows the gain's: measured 92.5 % (90.0 %
+    # the speed's interval, now that the penetration narrows the gain's: measured 93.3 % (90.0 %
     # before, at the stated 1 %)
     assert s["coverage"]["unknown"]["impact_velocity_mps"]["coverage"] >= 0.80
     pooled = s["coverage"]["unknown"]["pooled"]["coverage"]
@@ -140,7 +144,7 @@ def test_the_sensor_envelope_edges() -> None:
     for r in results:
         rep = r.get("unknown") or {}
         assert "no_rest" not in rep.get("flags", []) and rep.get("impact_velocity_mps"), r["id"]
-    # measured: contact 100 %, v 0.95 %, z 0.79 %, v's 90 % interval holds 79 % of the truths (a
+    # measured: contact 100 %, v 0.90 %, z 0.79 %, v's 90 % interval holds 79 % of the truths (a
     # 1-2 % gain error against the default 1 % sd). With the quiet segments' reading alone:
     # v 1.47 %, z 1.24 %, v's interval 71 %
     assert s["contact_within_tol"] >= 0.95

@@ -327,14 +327,17 @@ def added_mass_dvdt(g: float, a_tilde_mps2: FloatArray, fluid_mps2: FloatArray |
 
 def rho_f_bounds(rho_w: float, law: StrengthLaw | None = None) -> tuple[float, float]:
     """rho_f's range (kg/m^3): solid fractions 0.2-0.72 of dry grains; under water (rho_w > 0) a
-    saturated soil's, from just above the water to 0.72 grains + 0.28 pore water. A clay (the
-    cohesive ``law``) holds water in its pores in air too: up to 0.72 grains + 0.28 water."""
+    saturated soil's, from just above the water to 0.72 grains + 0.28 pore water. A soil with
+    cohesion (the cohesive ``law``, or the mixed soil's, whose matrix may be a clay) holds water
+    in its pores in air too: up to 0.72 grains + 0.28 water."""
     if rho_w > 0:
         return rho_w, RHO_F_MAX_FRACTION * RHO_SOLID_KGM3 + (1.0 - RHO_F_MAX_FRACTION) * rho_w
     top = RHO_F_MAX_FRACTION * RHO_SOLID_KGM3
-    if law is StrengthLaw.COHESIVE:
+    if law in (StrengthLaw.COHESIVE, StrengthLaw.COHESIVE_FRICTIONAL):
         # half the accepted clays compact past the dry packing (a rho0 of 1956 and a beta of 0.1
-        # make 2171): capped there, their rho_f erred 9.3 % at the median, the others' 3.6 %
+        # make 2171): capped there, their rho_f erred 9.3 % at the median, the others' 3.6 %;
+        # a mixed soil's clay matrix as much (two fresh draws' 19 past 1915: 4 of 19 ranges held
+        # them at the dry packing's cap)
         top += (1.0 - RHO_F_MAX_FRACTION) * RHO_WATER_KGM3
     return RHO_F_MIN_FRACTION * RHO_SOLID_KGM3, top
 
