@@ -60,13 +60,15 @@ def test_main_set_meets_the_targets() -> None:
     # of the truths, median width 0.62 tolerances (1.08 with the default constants' refits)
     assert s["contact_interval_coverage"] >= 0.90
     assert s["contact_interval_width_tol"] <= 2.0 * 0.62
-    # measured: pooled 90.8 % / 95.6 % (rho0 unknown / given; seventeen main draws 86.2-92.2 % /
-    # 93.6-97.0 % before a mixed soil's rho_f could hold pore water, 90.1 % here; 91.0 / 96.5 %
+    # measured: pooled 92.1 % / 95.6 % (rho0 unknown / given; seventeen main draws 86.2-92.2 % /
+    # 93.6-97.0 % before a mixed soil's rho_f could hold pore water and a gravel's carried its
+    # model error, 90.1 % here; 91.0 / 96.5 %
     # before the speed and depth took the noise's measured correlation). Before the model-error
     # terms of sigma_c, phi and (rho0 given) beta and rho_f (analysis/beta_profile.py) these
     # covered 67 %, 75 % and 63 % (measured now 88.9 %, 82.7 %, 89.2 % and 98.3 %). With rho0
-    # unknown, rho0, rho_f and beta: 87.5, 86.7 and 87.5 % (85.0, 84.2, 85.8 % with a mixed
-    # soil's rho_f at the dry packing's cap; four fresh draws 73.3-83.3 -> 80.8-87.5 %)
+    # unknown, rho0, rho_f and beta: 90.0 % each (85.0, 84.2, 85.8 % with a mixed soil's rho_f
+    # at the dry packing's cap, 87.5, 86.7, 87.5 % without the gravel's model error, reporting.
+    # GRAVEL_MODEL_SD_REL; five fresh draws 73.3-83.3 -> 83.3-90.8 %)
     cov = s["coverage"]
     for mode in ("unknown", "given"):
         assert COVERAGE_RANGE[0] <= cov[mode]["pooled"]["coverage"] <= COVERAGE_RANGE[1], cov[mode]
@@ -75,7 +77,7 @@ def test_main_set_meets_the_targets() -> None:
     assert cov["given"]["beta"]["coverage"] >= 0.80
     assert cov["given"]["rho_f_kgm3"]["coverage"] >= 0.85
     for name in ("rho0_kgm3", "rho_f_kgm3", "beta"):
-        assert cov["unknown"][name]["coverage"] >= 0.85, name
+        assert cov["unknown"][name]["coverage"] >= 0.88, name
 
 
 def test_main_set_with_the_default_uncertainties() -> None:
@@ -113,7 +115,7 @@ def test_constants_off_by_their_uncertainty() -> None:
     _, _, s = _run("perturbed")
     assert s["class_accuracy"] >= 0.90, s["class_confusion"]
     # measured: class 95.8 %, v 0.41 %, z 0.38 %, rho_f 10.9 %, sigma_c 8.2 %, phi 2.65 deg,
-    # contact 100 %, pooled coverage 90.1 % (twelve fresh draws: see docs/analysis.md section 8).
+    # contact 100 %, pooled coverage 91.0 % (twelve fresh draws: see docs/analysis.md section 8).
     # Before the penetration read the gain (analysis/trace_gain.py): v 0.57 %, z 0.52 %,
     # contact 98.3 %
     assert s["v_rel"] <= _limit(0.01, 0.0041) and s["depth_rel"] <= _limit(0.01, 0.0038)

@@ -18,7 +18,7 @@ from onboard.analysis.inversion import (
 )
 from onboard.analysis.kinematics import MeasuredImpact
 from onboard.analysis.spikes import Spikes
-from onboard.analysis.uncertainty import Z90
+from onboard.analysis.uncertainty import Z90, widen
 from onboard.analysis.water import solid_fraction
 from onboard.impact import Flag, Impact
 from onboard.physics import MODEL_VERSION
@@ -42,6 +42,14 @@ GRAINY_FIT_POOR_SHARE = 0.12
 #: A grainy class whose fit leaves that much is in doubt itself (the "grains" may be a layer's
 #: structure): its confidence at most this, as for a trace flagged model_misfit.
 GRAINY_POOR_CONFIDENCE = 0.4
+#: A gravel's matrix, rho0 unknown, carries this relative sd more of rho0, rho_f and beta (in
+#: quadrature with the fit's model error along the rho0/beta valley, beta_profile): the fit rests
+#: on the samples between grain contacts, and what the contacts leave in them (a pulse's flanks
+#: through the filter, grains unseen at the cone's entry) moves it along the valley, mostly low.
+#: Calibrated on four main draws' 120 gravels (the committed set, draws 17-19: their ranges held
+#: 77.2 % of those truths, 86.7 % with it), checked on six other subsets (78.1 -> 87.2 %). With
+#: rho0 given they held 90 and 86 % without it.
+GRAVEL_MODEL_SD_REL = 0.10
 LOW_CONFIDENCE = 0.6
 
 
@@ -169,10 +177,14 @@ def build_report(impact: Impact, m: MeasuredImpact, fit: InversionResult, cls: C
     if impact.missing_samples:
         flags.add(Flag.DEGRADED)
         # a gap inside the penetration removes information: widen rather than overstate
-        widen = 1.0 + min(impact.missing_samples / max(m.kinematics.t_s.size, 1) * 5.0, 2.0)
+        stretch = 1.0 + min(impact.missing_samples / max(m.kinematics.t_s.size, 1) * 5.0, 2.0)
         for key, (lo, hi) in list(intervals.items()):
-            mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * widen
+            mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo) * stretch
             intervals[key] = [max(mid - half, 0.0), mid + half]
+    if cls.soil_class is SoilClass.GRAVEL and cfg.rho0_kgm3 is None:
+        valley = {"rho0_kgm3": fit.rho0_kgm3, "rho_f_kgm3": fit.rho_f_kgm3, "beta": fit.beta}
+        intervals = widen(intervals, valley, {k: GRAVEL_MODEL_SD_REL * v for k, v in valley.items()
+                                              if k in intervals})
     law = fit.law
     sigma_c = fit.sigma_c_pa if law is not StrengthLaw.FRICTIONAL else 0.0
     phi = fit.phi_deg if law is not StrengthLaw.COHESIVE else 0.0
