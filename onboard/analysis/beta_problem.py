@@ -172,9 +172,7 @@ class BetaProblem:
         trial beta, in one compiled call where the kernels are built and the solve needs no more
         than the step (it is inside, or the face solver settles it); else those two calls."""
         shift = with_shift and self.contact_free
-        idx_arr, n0, tj = self._layout_arrays(law, shift)
-        rho_f = self.rho0 / (1.0 - beta) if self.rho0 is not None else 0.0
-        ratio, offset = self._tie(beta)
+        idx_arr, n0, tj, rho_f, ratio, offset = self._step_inputs(beta, law, shift)
         key = (law, shift)
         got = self._current_sums().trial(beta, self.yy, rho_f, idx_arr, n0, tj, ratio, offset,
                                          with_cov, None if with_cov else self._faces.get(key))
@@ -182,7 +180,7 @@ class BetaProblem:
             return self.solve(beta, law, self.normal(beta, with_shift), with_cov=with_cov)
         self.n_evals += 1
         if with_cov and got.status in (INSIDE, PROJECTED):
-            return BetaFit(beta, max(got.chi2, 0.0), got.x4[:3].copy(), got.cov, float(got.x4[3]))
+            return _linear_fit(beta, got.x4, got.chi2, got.cov)
         if not with_cov and got.status in (INSIDE, ON_A_FACE, OFF_FACES):
             return self._exact_fit(beta, key, got.x4, got.chi2, got.face)
         # a bound met or a singular system: the Python path's steps, on these normal equations
@@ -198,9 +196,7 @@ class BetaProblem:
         (onboard.analysis.kernels); a bound or the tie goes to the exact face solver."""
         shift = nrm.with_shift
         idx4 = self._layout(law, shift)[0]
-        idx_arr, n0, tj = self._layout_arrays(law, shift)
-        rho_f = self.rho0 / (1.0 - beta) if self.rho0 is not None else 0.0
-        ratio, offset = self._tie(beta)
+        idx_arr, n0, tj, rho_f, ratio, offset = self._step_inputs(beta, law, shift)
         if exact and not with_cov:
             fast = exact_step(nrm.g6, nrm.h6, self.yy, rho_f, idx_arr, n0, tj, ratio, offset,
                               self._faces.get((law, shift)), nrm.addr)
@@ -209,8 +205,7 @@ class BetaProblem:
         step = linear_step(nrm.g6, nrm.h6, self.yy, rho_f, idx_arr, n0, tj, ratio, offset, exact,
                            with_cov, nrm.addr)
         if step.status == INSIDE or step.status == PROJECTED:
-            return BetaFit(beta, max(step.chi2, 0.0), step.x4[:3].copy(),
-                           step.cov if with_cov else NO_COV, float(step.x4[3]))
+            return _linear_fit(beta, step.x4, step.chi2, step.cov if with_cov else NO_COV)
         g, h, yy = step.g, step.h, step.yy
         if step.status == NOT_DEFINITE:  # the unshifted system is singular: its bounded solution
             x0 = self._bounded(beta, law, False, g[:n0, :n0], h[:n0], yy, exact, False, rho_f).x
@@ -227,7 +222,16 @@ class BetaProblem:
         on remembered for the layout ``key``'s next solve."""
         if face is not None:
             self._faces[key] = face
-        return BetaFit(beta, max(chi2, 0.0), x4[:3].copy(), NO_COV, float(x4[3]))
+        return _linear_fit(beta, x4, chi2, NO_COV)
+
+    def _step_inputs(self, beta: float, law: StrengthLaw, shift: bool
+                     ) -> tuple[Arrays, int, int, float, float, float]:
+        """What a step kernel takes at ``beta`` for the layout (``law``, ``shift``): its arrays,
+        the law's unknowns and the tie's index (:meth:`_layout_arrays`), rho_f where rho0 is
+        given (0 where free), and the tie's ratio and offset (:meth:`_tie`)."""
+        idx_arr, n0, tj = self._layout_arrays(law, shift)
+        rho_f = self.rho0 / (1.0 - beta) if self.rho0 is not None else 0.0
+        return (idx_arr, n0, tj, rho_f, *self._tie(beta))
 
     def coarse(self, laws: tuple[StrengthLaw, ...], grid: Arrays) -> dict[StrengthLaw, BetaFit] | None:
         """Each law's best fit on the beta ``grid`` (Arrays of the betas), or at the vertex of the
@@ -262,7 +266,7 @@ class BetaProblem:
         x[0] = rho_f
         x[idx] = sol.x
         cov = _cov_full(sol, idx)[:3, :3].copy() if with_cov else NO_COV
-        return BetaFit(beta, max(sol.chi2, 0.0), x[:3].copy(), cov, float(x[3]))
+        return _linear_fit(beta, x, sol.chi2, cov)
 
     def _tie(self, beta: float) -> tuple[float, float]:
         """(ratio, offset) of phi's bound as a tie, X <= ratio rho_f + offset, at beta (X =
@@ -344,6 +348,12 @@ def rho_f_bounds(rho_w: float, law: StrengthLaw | None = None) -> tuple[float, f
 
 NO_COV = np.full((3, 3), np.nan)  # read-only placeholder where no covariance was asked for
 NO_COV.setflags(write=False)
+
+
+def _linear_fit(beta: float, x4: FloatArray, chi2: float, cov: FloatArray) -> BetaFit:
+    """The fit a linear solve found at ``beta``: x4 = (rho_f, sigma_c, X, shift), chi2 (not below
+    0: rounding) and the covariance of the first three (NO_COV where none was asked for)."""
+    return BetaFit(beta, max(chi2, 0.0), x4[:3].copy(), cov, float(x4[3]))
 
 
 def _cov_full(sol: LinearSolution, idx: list[int]) -> FloatArray:

@@ -27,7 +27,7 @@ def contact_sd_s(data: FitData, fit: InversionResult, cfg: AnalysisConfig, m: Me
     (fitted_contact_sd_s), at most the onset fit's sd (``onset``, the first measurement)
     stretched to reach the fitted contact: where the fit barely pins the contact (a grain's mask
     over the cone's shoulder) the onset still places it. The onset's alone if the fit has none."""
-    t_fit = m.t_contact_s + fit.contact_shift_m / max(m.impact_velocity_mps, 1e-6)
+    t_fit = m.contact_moved_s(fit.contact_shift_m)
     cap = math.hypot(onset.contact_sd_s, t_fit - onset.t_contact_s)
     own = fitted_contact_sd_s(data, fit, cfg, m.impact_velocity_mps, dt_s)
     return cap if own is None else min(own, cap)

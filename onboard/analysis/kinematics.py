@@ -68,6 +68,11 @@ class MeasuredImpact:
     integration_s: float = 0.0  # contact to where the velocity integrates back from
     noise_corr_samples: float = 1.0  # the noise's correlation length (samples): 1 + 2 sum of rho
 
+    def contact_moved_s(self, shift_m: float) -> float:
+        """The contact time (s) where a fit that moved the contact ``shift_m`` deeper along the
+        path (m) puts it: that depth at the impact velocity after this measurement's contact."""
+        return self.t_contact_s + shift_m / max(self.impact_velocity_mps, 1e-6)
+
 
 def sample_interval_s(t_s: FloatArray, default_s: float = 1e-4) -> float:
     """A trace's sample interval (s): the median step of ``t_s``, ``default_s`` with fewer than

@@ -215,8 +215,7 @@ def _stages(impact: Impact, cfg: AnalysisConfig) -> Iterator[ImpactAnalysis]:
         # tolerances early, its range 1.3 wide, the onset 0.5 late)
         sd = contact_sd_s(data, fit, cfg, m, m_grains, dt)
         if Flag.MODEL_MISFIT in flags:
-            t_fit = m.t_contact_s + fit.contact_shift_m / max(m.impact_velocity_mps, 1e-6)
-            sd = reaching_sd_s(sd, t_fit, m_grains.t_contact_s)
+            sd = reaching_sd_s(sd, m.contact_moved_s(fit.contact_shift_m), m_grains.t_contact_s)
         m = dataclasses.replace(m, contact_sd_s=sd)
     report = build_report(impact, m, fit, cls, spikes, flags, soil_a, cfg)
     if on_layers is not None or (fit.success and Flag.MODEL_MISFIT in flags
@@ -277,9 +276,8 @@ def _gain_read(impact: Impact, m: MeasuredImpact, fit: InversionResult, quick: I
     tg = trace_gain(data, free, cfg.probe, cfg.gravity_mps2, m.scale_sd, cfg.medium)
     if tg is None:
         return m, fit, data
-    shift_s = fit.contact_shift_m / max(m.impact_velocity_mps, 1e-6)
     try:
-        m2 = measured(impact, cfg, contact=(m.t_contact_s + shift_s, m.contact_sd_s),
+        m2 = measured(impact, cfg, contact=(m.contact_moved_s(fit.contact_shift_m), m.contact_sd_s),
                       like=dataclasses.replace(m, scale=m.scale * tg.gain,
                                                scale_sd=m.scale * tg.sd, gain_from_trace=True))
     except (ValueError, IndexError, FloatingPointError):

@@ -200,7 +200,7 @@ def build_report(impact: Impact, m: MeasuredImpact, fit: InversionResult, cls: C
         intervals["resilient_modulus_mpa"] = list(est.resilient_modulus_interval_mpa)
     grain = grain_size(spikes, cls.soil_class, cfg.probe.mass_kg, intervals)
     intervals["accel_gain"] = gain_interval(m)
-    t_c = m.t_contact_s + fit.contact_shift_m / max(m.impact_velocity_mps, 1e-6)
+    t_c = m.contact_moved_s(fit.contact_shift_m)
     return SoilReport(
         impact_id=impact.impact_id, t_contact_s=t_c, soil_class=cls.soil_class,
         class_confidence=round(confidence, 4), impact_velocity_mps=m.impact_velocity_mps,

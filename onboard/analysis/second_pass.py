@@ -105,9 +105,8 @@ def reanchored(impact: Impact, m: MeasuredImpact, fit: InversionResult, data: Fi
     for _ in range(REANCHOR_ROUNDS):
         if not moves_contact(m, fit, dt):
             break
-        shift_s = fit.contact_shift_m / max(m.impact_velocity_mps, 1e-6)
         again = _from_contact(impact, m, fit, clip, cfg, grains, m0,
-                              (m.t_contact_s + shift_s, m.contact_sd_s))
+                              (m.contact_moved_s(fit.contact_shift_m), m.contact_sd_s))
         if again is None:
             break
         m2, data2, fit2 = again
@@ -135,7 +134,7 @@ def at_layers_contact(impact: Impact, m: MeasuredImpact, fit: InversionResult, d
     ``m_layers``: the measurement the layers were fitted on (its contact their depth origin;
     ``grains`` on its grid). Returns the measurement, fit, data and how much deeper the contact
     went (m, in m_layers' depths), or None where the measurement or the fit fails."""
-    t_c = m_layers.t_contact_s + two.contact_shift_m / max(m_layers.impact_velocity_mps, 1e-6)
+    t_c = m_layers.contact_moved_s(two.contact_shift_m)
     again = _from_contact(impact, m, fit, clip, cfg, grains, m_layers,
                           (t_c, m_layers.contact_sd_s))
     if again is None or not again[2].success:
